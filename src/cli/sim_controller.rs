@@ -6,7 +6,9 @@ use std::time::{Duration, Instant};
 
 use super::Failure;
 use crate::sim::Mounted;
-use crate::virtual_controller::{ControllerError, ControllerOptions, VirtualController};
+use crate::virtual_controller::{
+    ControllerError, ControllerOptions, SafetyEvent, VirtualController,
+};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -49,13 +51,33 @@ pub struct Args {
     /// commands by version
     #[arg(long)]
     controller_version: Option<String>,
+    /// The arm: UR3, UR5, UR10 (CB3 scenario) or UR3e, UR5e, UR10e, UR16e (e-Series; default
+    /// UR10 / UR10e); its kinematics give the joints and the reach
+    #[arg(long, value_parser = parse_robot_model)]
+    robot_model: Option<crate::virtual_controller::kinematics::RobotModel>,
+}
+
+fn parse_robot_model(
+    text: &str,
+) -> Result<crate::virtual_controller::kinematics::RobotModel, String> {
+    use crate::virtual_controller::kinematics::RobotModel;
+    RobotModel::from_name(text).ok_or_else(|| {
+        let names: Vec<&str> = RobotModel::ALL.iter().map(|m| m.name()).collect();
+        format!("no robot model {text:?}: one of {}", names.join(", "))
+    })
 }
 
 /// The trainer's console on standard input: what a person does by hand at the cell.
 const CONSOLE_HELP: &str = "console commands (one per line on standard input):
   mount pin | mount tool     put the calibration pin or the tool on the flange
   fault SPEC | fault none    bend the tool (offset=x:y,tilt=deg,azimuth=deg,length=mm) or repair it
-  stations FILE              jog the pin near A, B, C, D and write their poses to FILE";
+  stations FILE              jog the pin near A, B, C, D and write their poses to FILE
+  protective stop            the safety system stops the arm (unlock 5 s later)
+  safeguard stop | safeguard reset   a safeguard (door, light curtain) opens / is reset
+  estop | system estop | estop release   the pendant's / the cell's emergency stop
+  reduced on | reduced off   the reduced safety limits apply / no longer
+  violation | safety fault   the safety system stops and powers off the arm (restart safety)
+  remote on | remote off     the pendant's Remote/Local switch (e-Series)";
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 enum OnFlange {
@@ -105,6 +127,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         speed_factor: args.speed_factor,
         missing_outputs: Vec::new(),
         software_version: args.controller_version.clone(),
+        robot_model: args.robot_model,
     };
     let controller = VirtualController::start(&options).map_err(|e| match e {
         ControllerError::Scenario(m) => Failure::BadInput(m),
@@ -151,6 +174,39 @@ pub fn run(args: &Args) -> Result<(), Failure> {
     Ok(())
 }
 
+/// The safety event a console line names, and what it does in words.
+fn safety_command(line: &str) -> Option<(SafetyEvent, &'static str)> {
+    let words: Vec<String> = line
+        .split_whitespace()
+        .map(str::to_ascii_lowercase)
+        .collect();
+    let words: Vec<&str> = words.iter().map(String::as_str).collect();
+    Some(match words.as_slice() {
+        ["protective", "stop"] => (SafetyEvent::ProtectiveStop, "protective stop"),
+        ["safeguard", "stop"] => (SafetyEvent::SafeguardStop, "safeguard stop"),
+        ["safeguard", "reset"] => (SafetyEvent::SafeguardReset, "safeguard reset"),
+        ["estop"] => (
+            SafetyEvent::EmergencyStop,
+            "the pendant's emergency stop pressed",
+        ),
+        ["system", "estop"] => (
+            SafetyEvent::SystemEmergencyStop,
+            "the cell's emergency stop input open",
+        ),
+        ["estop", "release"] => (
+            SafetyEvent::EmergencyStopReleased,
+            "emergency stop released (power on and release the brakes)",
+        ),
+        ["reduced", "on"] => (SafetyEvent::Reduced(true), "reduced mode"),
+        ["reduced", "off"] => (SafetyEvent::Reduced(false), "reduced mode off"),
+        ["violation"] => (SafetyEvent::Violation, "safety violation (restart safety)"),
+        ["safety", "fault"] => (SafetyEvent::Fault, "safety fault (restart safety)"),
+        ["remote", "on"] => (SafetyEvent::RemoteControl(true), "remote control"),
+        ["remote", "off"] => (SafetyEvent::RemoteControl(false), "local control"),
+        _ => return None,
+    })
+}
+
 /// Reads console commands until standard input closes; answers on standard output.
 fn console(
     controller: &VirtualController,
@@ -163,6 +219,14 @@ fn console(
     for line in std::io::stdin().lock().lines() {
         let Ok(line) = line else { break };
         let line = line.trim();
+        if let Some((event, what)) = safety_command(line) {
+            controller.safety_event(event);
+            super::print_out(&format!(
+                "ok: {what}; safety mode {}\n",
+                controller.safety_mode().name()
+            ));
+            continue;
+        }
         let answer = match line.split_once(' ').unwrap_or((line, "")) {
             ("", _) => continue,
             ("mount", "pin") => {

@@ -580,6 +580,12 @@ fn safety_code(s: SafetyStatus) -> f64 {
         SafetyStatus::Normal => 0.0,
         SafetyStatus::ProtectiveStop => 1.0,
         SafetyStatus::EmergencyStop => 2.0,
+        SafetyStatus::Reduced => 3.0,
+        SafetyStatus::SafeguardStop => 4.0,
+        SafetyStatus::SystemEmergencyStop => 5.0,
+        SafetyStatus::Recovery => 6.0,
+        SafetyStatus::Violation => 7.0,
+        SafetyStatus::Fault => 8.0,
     }
 }
 
@@ -652,6 +658,12 @@ impl TraceFile {
                 0 => SafetyStatus::Normal,
                 1 => SafetyStatus::ProtectiveStop,
                 2 => SafetyStatus::EmergencyStop,
+                3 => SafetyStatus::Reduced,
+                4 => SafetyStatus::SafeguardStop,
+                5 => SafetyStatus::SystemEmergencyStop,
+                6 => SafetyStatus::Recovery,
+                7 => SafetyStatus::Violation,
+                8 => SafetyStatus::Fault,
                 other => return Err(format!("sample {i}: unknown safety {other}")),
             };
             if !(0.0..=u32::MAX as f64).contains(&row[7]) {

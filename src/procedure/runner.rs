@@ -5,7 +5,7 @@
 use std::collections::VecDeque;
 
 use crate::geometry::Beam;
-use crate::robot::{LinkError, Motion, MotionId, MotionOutcome, RobotMode, SafetyStatus, Sample};
+use crate::robot::{LinkError, Motion, MotionId, MotionOutcome, RobotMode, Sample};
 use crate::signal::SensorWiring;
 
 use super::{MotionGuard, Plan, PlanNext, ProcedureError, RecordedStep, Recording, Step, StopWhen};
@@ -468,9 +468,8 @@ impl<P: Plan> Runner<P> {
 
 /// The robot state that ends a run at once.
 fn robot_fault(sample: &Sample) -> Option<ProcedureError> {
-    match sample.safety {
-        SafetyStatus::Normal => {}
-        other => return Some(ProcedureError::SafetyStop(other.to_string())),
+    if !sample.safety.allows_motion() {
+        return Some(ProcedureError::SafetyStop(sample.safety.to_string()));
     }
     match sample.robot_mode {
         RobotMode::Running => None,

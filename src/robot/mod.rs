@@ -62,16 +62,64 @@ impl std::fmt::Display for RobotMode {
     }
 }
 
-/// The safety controller's verdict (a subset of UR's safety status).
+/// The safety controller's verdict (UR's safety status, the states a technician must tell
+/// apart: each has its own cause and its own way out).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum SafetyStatus {
     /// No safety event: motions are accepted.
     Normal,
+    /// The reduced safety limits apply: motions are accepted (the robot may run slower).
+    Reduced,
     /// A protective stop: the robot stopped; motions are refused until it is unlocked.
     ProtectiveStop,
-    /// An emergency stop button is pressed.
+    /// A safeguard input (door, light curtain, scanner) stopped the robot until it is reset.
+    SafeguardStop,
+    /// An emergency stop button is pressed (the pendant's or the robot's own).
     EmergencyStop,
+    /// The cell's emergency stop input is open.
+    SystemEmergencyStop,
+    /// The robot is beyond its safety limits and may only be moved back in (recovery mode).
+    Recovery,
+    /// A safety limit or check was violated: the safety system must be restarted.
+    Violation,
+    /// The safety system reports a fault: it must be restarted.
+    Fault,
+}
+
+impl SafetyStatus {
+    /// Whether the robot accepts motions in this state (normal and reduced).
+    pub fn allows_motion(self) -> bool {
+        matches!(self, SafetyStatus::Normal | SafetyStatus::Reduced)
+    }
+
+    /// What the technician does to get out of this state.
+    pub fn remedy(self) -> &'static str {
+        match self {
+            SafetyStatus::Normal | SafetyStatus::Reduced => "nothing to clear",
+            SafetyStatus::ProtectiveStop => {
+                "inspect the cause, then unlock the protective stop on the teach pendant                  (UR allows it 5 s after the stop)"
+            }
+            SafetyStatus::SafeguardStop => {
+                "close the safeguard (door, light curtain) and reset it, then retry"
+            }
+            SafetyStatus::EmergencyStop => {
+                "release the emergency stop button, then power on and release the brakes"
+            }
+            SafetyStatus::SystemEmergencyStop => {
+                "release the cell's emergency stop and reset it, then power on and release                  the brakes"
+            }
+            SafetyStatus::Recovery => {
+                "move the robot back within its safety limits on the teach pendant (recovery                  mode)"
+            }
+            SafetyStatus::Violation => {
+                "check the safety configuration and what crossed its limits, then restart                  safety on the teach pendant"
+            }
+            SafetyStatus::Fault => {
+                "read the fault in the teach pendant's log, then restart safety (call service                  if it comes back)"
+            }
+        }
+    }
 }
 
 /// UR's words for the safety status, as the pendant shows them.
@@ -79,8 +127,14 @@ impl std::fmt::Display for SafetyStatus {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(match self {
             SafetyStatus::Normal => "normal",
+            SafetyStatus::Reduced => "reduced mode",
             SafetyStatus::ProtectiveStop => "protective stop",
+            SafetyStatus::SafeguardStop => "safeguard stop",
             SafetyStatus::EmergencyStop => "emergency stop",
+            SafetyStatus::SystemEmergencyStop => "system emergency stop",
+            SafetyStatus::Recovery => "recovery mode",
+            SafetyStatus::Violation => "safety violation",
+            SafetyStatus::Fault => "safety fault",
         })
     }
 }
@@ -171,10 +225,9 @@ pub enum LinkError {
     /// The connection is gone.
     #[error("robot link lost: {reason}; reconnect and restart the procedure")]
     Lost { reason: String },
-    /// The robot is in a protective or emergency stop.
-    #[error(
-        "robot stopped by its safety system ({status}); clear the stop on the teach pendant, then retry"
-    )]
+    /// The robot's safety system holds it (a protective, safeguard or emergency stop, a
+    /// violation, a fault).
+    #[error("robot stopped by its safety system ({status}): {}", status.remedy())]
     SafetyStop { status: SafetyStatus },
     /// The robot is not powered and running.
     #[error("robot is {mode}, not running; power it on and release the brakes")]

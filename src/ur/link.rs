@@ -356,12 +356,23 @@ pub fn robot_mode_from_rtde(mode: i32) -> RobotMode {
     }
 }
 
-/// The safety status for RTDE's `safety_status` / `safety_mode` number.
+/// The safety status for RTDE's `safety_status` / `safety_mode` number (UR's Client
+/// Library, `SafetyMode` / `SafetyStatus`: 1 NORMAL, 2 REDUCED, 3 PROTECTIVE_STOP, 4 RECOVERY,
+/// 5 SAFEGUARD_STOP, 6 SYSTEM_EMERGENCY_STOP, 7 ROBOT_EMERGENCY_STOP, 8 VIOLATION, 9 FAULT,
+/// 10 VALIDATE_JOINT_ID, 11 UNDEFINED_SAFETY_MODE, 12 AUTOMATIC_MODE_SAFEGUARD_STOP, 13
+/// SYSTEM_THREE_POSITION_ENABLING_STOP). A number it does not know reads as a fault: the
+/// robot is held by something tcfcal cannot name.
 pub fn safety_from_rtde(mode: i32) -> SafetyStatus {
     match mode {
-        1 | 2 => SafetyStatus::Normal,
-        6 | 7 => SafetyStatus::EmergencyStop,
-        _ => SafetyStatus::ProtectiveStop,
+        1 => SafetyStatus::Normal,
+        2 => SafetyStatus::Reduced,
+        3 => SafetyStatus::ProtectiveStop,
+        4 => SafetyStatus::Recovery,
+        5 | 12 | 13 => SafetyStatus::SafeguardStop,
+        6 => SafetyStatus::SystemEmergencyStop,
+        7 => SafetyStatus::EmergencyStop,
+        8 => SafetyStatus::Violation,
+        _ => SafetyStatus::Fault,
     }
 }
 
@@ -1112,7 +1123,7 @@ impl RobotLink for UrLink {
             self.planned_end = None;
         }
         if let Some(latest) = latest {
-            if latest.safety != SafetyStatus::Normal {
+            if !latest.safety.allows_motion() {
                 return Err(LinkError::SafetyStop {
                     status: latest.safety,
                 });
@@ -1323,7 +1334,15 @@ impl Worker {
 
     /// Why the program stopped, with what the controller said about it (its message may come
     /// a little after the state, the primary stream runs at 10 Hz: waited for up to 0.3 s).
-    fn program_stopped(&mut self, state: u32) -> String {
+    fn program_stopped(&mut self, state: u32, safety: SafetyStatus) -> String {
+        // An emergency stop, a violation or a fault stops the program: that is the cause.
+        if !safety.allows_motion() {
+            return format!(
+                "the control program stopped on the controller: the robot's safety system \
+                 stopped it ({safety}): {}",
+                safety.remedy()
+            );
+        }
         let deadline = Instant::now() + Duration::from_millis(300);
         while self
             .script
@@ -1502,7 +1521,7 @@ impl Worker {
             self.listen();
             // STOPPING and STOPPED mean the script is gone.
             if self.expect_program && d.runtime_state <= RUNTIME_STOPPED {
-                let reason = self.program_stopped(d.runtime_state);
+                let reason = self.program_stopped(d.runtime_state, d.safety);
                 self.lose(reason);
                 return;
             }
@@ -1519,7 +1538,7 @@ impl Worker {
             }
             if p.paused {
                 // Motions sent since the pause, with the stop cleared: the next run.
-                let ready = d.safety == SafetyStatus::Normal && d.robot_mode == RobotMode::Running;
+                let ready = d.safety.allows_motion() && d.robot_mode == RobotMode::Running;
                 if !p.queue.is_empty() && ready {
                     if let Err(e) = self.restart(&mut p) {
                         self.lose(format!(

@@ -26,7 +26,10 @@
 //! interfaces (30011, 30012), the real-time interface (30003). The cell itself is reached only through [`cell::VirtualCell`].
 
 pub mod cell;
+mod dashboard_server;
+pub mod kinematics;
 pub mod registers;
+pub mod safety;
 pub mod secondary_stream;
 mod servers;
 pub mod urscript;
@@ -43,15 +46,20 @@ use std::time::{Duration, Instant};
 use nalgebra::{Isometry3, Translation3, Vector3};
 use thiserror::Error;
 
-use crate::robot::{Motion, MotionId, RobotMode, SafetyStatus, Sample};
+use crate::robot::{Motion, MotionId, Sample};
 use crate::sim::{GroundTruth, Mounted};
-use crate::ur::dashboard::{self, DashboardState};
+use crate::ur::dashboard;
 use crate::ur::rtde::codec::{ControllerVersion, DataType, ProtocolVersion, Value};
 use crate::ur::secondary::RobotMessage;
 
-use cell::VirtualCell;
+use cell::{ArmJoints, VirtualCell};
+use kinematics::RobotModel;
 use registers::RegisterFile;
+use safety::{Power, SafetyMode};
 use urscript::{Runtime, TickOutcome, WatchdogAction};
+
+/// The build date the dashboard's `PolyscopeVersion` gives.
+const BUILD_DATE_SHORT: &str = "Mar 22 2022";
 
 /// How to run the virtual controller.
 #[derive(Debug, Clone, PartialEq)]
@@ -84,6 +92,9 @@ pub struct ControllerOptions {
     /// suit the scenario: 3 for a CB3 one, 5 for e-Series); `None` for 3.15.7 / 5.11.1.
     /// It decides which registers, output fields and dashboard commands exist.
     pub software_version: Option<String>,
+    /// The arm (`None`: a UR10e for an e-Series scenario, a UR10 for a CB3 one): its
+    /// kinematics give the joints, `get_inverse_kin` and the reach.
+    pub robot_model: Option<RobotModel>,
 }
 
 impl Default for ControllerOptions {
@@ -101,6 +112,7 @@ impl Default for ControllerOptions {
             speed_factor: 1.0,
             missing_outputs: Vec::new(),
             software_version: None,
+            robot_model: None,
         }
     }
 }
@@ -163,12 +175,32 @@ pub enum Fault {
     Die,
 }
 
-/// The arm's power state as the dashboard changes it.
+/// What a trainer (the console, the app's fault panel) or the cell's own safety inputs do to
+/// the safety system and the pendant.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Power {
-    Off,
-    Idle,
-    Running,
+pub enum SafetyEvent {
+    /// The safety system stops the arm (as for a collision): the program pauses; unlock
+    /// over the dashboard or the pendant 5 s later.
+    ProtectiveStop,
+    /// A safeguard input opens (a door, a light curtain): the arm stops, the program pauses.
+    SafeguardStop,
+    /// The safeguard closes and is reset.
+    SafeguardReset,
+    /// The pendant's emergency stop button is pressed: the arm stops and loses power, the
+    /// program stops.
+    EmergencyStop,
+    /// The cell's emergency stop input opens (same effect, another safety mode).
+    SystemEmergencyStop,
+    /// The emergency stop is released: normal again, the arm still off.
+    EmergencyStopReleased,
+    /// The reduced safety limits apply (true) or no longer (false).
+    Reduced(bool),
+    /// A safety limit is violated: the arm stops and loses power until `restart safety`.
+    Violation,
+    /// The safety system reports a fault: as a violation.
+    Fault,
+    /// The pendant is switched to Remote (true) or Local (false) control (e-Series).
+    RemoteControl(bool),
 }
 
 /// The program the controller runs.
@@ -216,8 +248,23 @@ struct State {
     input_owners: HashMap<String, u64>,
     heartbeat_at: Option<Instant>,
     program: Program,
+    /// The running (or last) program's name.
+    program_name: String,
     power: Power,
+    /// The safety system's mode; the cell is held (motions refused) while it allows none.
+    safety: SafetyMode,
+    /// When the current protective stop began (UR's 5 s before an unlock are the
+    /// controller's wall-clock seconds, not the cell's possibly fast-forwarded time).
     protective_stop_at: Option<Instant>,
+    /// The pendant's Remote/Local switch (e-Series): scripts and motion commands from the
+    /// network are refused in local control.
+    remote_control: bool,
+    /// A PolyScope program loaded on the pendant (never, here: only scripts run).
+    loaded_program: Option<String>,
+    popup: Option<String>,
+    operational_mode: Option<String>,
+    /// Controller time of the latest tick, s.
+    now_s: f64,
     /// [`Fault::ScriptRuntimeError`] is armed: the circle is written into the command
     /// registers before each tick until the program stops.
     impossible_circle: bool,
@@ -271,8 +318,13 @@ pub struct VirtualController {
 impl VirtualController {
     /// Builds the cell, binds the three ports and starts serving.
     pub fn start(options: &ControllerOptions) -> Result<Self, ControllerError> {
-        let mut cell = VirtualCell::new(&options.scenario, options.seed, options.speed_factor)
-            .map_err(ControllerError::Scenario)?;
+        let mut cell = VirtualCell::with_model(
+            &options.scenario,
+            options.seed,
+            options.speed_factor,
+            options.robot_model,
+        )
+        .map_err(ControllerError::Scenario)?;
         cell.mount(options.mounted);
         let bind = |what, port| {
             let addr = SocketAddr::new(options.bind, port);
@@ -297,6 +349,7 @@ impl VirtualController {
             secondary: local(&secondary, "the secondary interface")?,
             primary: local(&primary, "the primary interface")?,
         };
+        let cell_time_s = cell.time_s();
         let software = software_version(cell.is_cb3(), options.software_version.as_deref())
             .map_err(ControllerError::Scenario)?;
         let shared = Arc::new(Shared {
@@ -310,8 +363,15 @@ impl VirtualController {
                 input_owners: HashMap::new(),
                 heartbeat_at: None,
                 program: Program::None,
+                program_name: String::new(),
                 power: Power::Running,
+                safety: SafetyMode::Normal,
                 protective_stop_at: None,
+                remote_control: true,
+                loaded_program: None,
+                popup: None,
+                operational_mode: None,
+                now_s: cell_time_s,
                 impossible_circle: false,
                 sessions: Vec::new(),
                 other_streams: HashMap::new(),
@@ -370,15 +430,7 @@ impl VirtualController {
                     let _ = s.tx.try_send(b"\x00\x01garbage, not RTDE".to_vec());
                 }
             }
-            Fault::ProtectiveStop => {
-                st.cell.trigger_protective_stop();
-                st.protective_stop_at = Some(Instant::now());
-                st.log.push("protective stop".into());
-                if let Program::Running { paused, .. } = &mut st.program {
-                    *paused = true;
-                    st.log.push("program paused".into());
-                }
-            }
+            Fault::ProtectiveStop => raise_safety(&mut st, SafetyMode::ProtectiveStop),
             Fault::ScriptRuntimeError => {
                 if matches!(st.program, Program::Running { .. }) {
                     st.impossible_circle = true;
@@ -393,6 +445,39 @@ impl VirtualController {
                 self.shared.stop.store(true, Ordering::Relaxed);
             }
         }
+    }
+
+    /// Applies a safety event (see [`SafetyEvent`]).
+    pub fn safety_event(&self, event: SafetyEvent) {
+        let mut st = self.shared.lock();
+        let st = &mut *st;
+        match event {
+            SafetyEvent::ProtectiveStop => raise_safety(st, SafetyMode::ProtectiveStop),
+            SafetyEvent::SafeguardStop => raise_safety(st, SafetyMode::SafeguardStop),
+            SafetyEvent::SafeguardReset => clear_safety(st, SafetyMode::SafeguardStop),
+            SafetyEvent::EmergencyStop => raise_safety(st, SafetyMode::RobotEmergencyStop),
+            SafetyEvent::SystemEmergencyStop => raise_safety(st, SafetyMode::SystemEmergencyStop),
+            SafetyEvent::EmergencyStopReleased => {
+                clear_safety(st, SafetyMode::RobotEmergencyStop);
+                clear_safety(st, SafetyMode::SystemEmergencyStop);
+            }
+            SafetyEvent::Reduced(true) => raise_safety(st, SafetyMode::Reduced),
+            SafetyEvent::Reduced(false) => clear_safety(st, SafetyMode::Reduced),
+            SafetyEvent::Violation => raise_safety(st, SafetyMode::Violation),
+            SafetyEvent::Fault => raise_safety(st, SafetyMode::Fault),
+            SafetyEvent::RemoteControl(on) => {
+                st.remote_control = on;
+                st.log.push(format!(
+                    "pendant switched to {} control",
+                    if on { "remote" } else { "local" }
+                ));
+            }
+        }
+    }
+
+    /// The safety system's mode now.
+    pub fn safety_mode(&self) -> SafetyMode {
+        self.shared.lock().safety
     }
 
     /// Whether a program is running (playing or paused).
@@ -501,27 +586,23 @@ fn broadcast(st: &mut State, message: &RobotMessage) {
 /// The robot state the secondary interface streams, from the latest sample; `None` before the
 /// first one.
 fn secondary_state(st: &State) -> Option<secondary_stream::RobotState> {
-    use secondary_stream::{RobotMode as M, SafetyMode as S};
     let sample = st.latest?;
     let ctx = FieldContext::new(st, &sample);
     Some(secondary_stream::RobotState {
         timestamp_us: (sample.time_s.max(0.0) * 1e6) as u64,
         powered: st.power != Power::Off,
-        emergency_stopped: sample.safety == SafetyStatus::EmergencyStop,
-        protective_stopped: sample.safety == SafetyStatus::ProtectiveStop,
+        emergency_stopped: matches!(
+            st.safety,
+            SafetyMode::RobotEmergencyStop | SafetyMode::SystemEmergencyStop
+        ),
+        protective_stopped: st.safety == SafetyMode::ProtectiveStop,
         program_running: ctx.runtime_state == 2,
         program_paused: ctx.runtime_state == 4,
-        robot_mode: match ctx.robot_mode {
-            3 => M::PowerOff,
-            5 => M::Idle,
-            _ => M::Running,
-        },
-        safety_mode: match sample.safety {
-            SafetyStatus::Normal => S::Normal,
-            SafetyStatus::ProtectiveStop => S::ProtectiveStop,
-            SafetyStatus::EmergencyStop => S::RobotEmergencyStop,
-        },
-        joints_rad: JOINTS_RAD,
+        robot_mode: ctx.robot_mode,
+        safety_mode: st.safety.number(),
+        reduced: st.safety == SafetyMode::Reduced,
+        model: st.cell.model(),
+        joints: st.cell.joints_at(sample.time_s),
         tcp_pose: ctx.tcp_pose,
         tcp_offset: ctx.tcp_offset,
         digital_inputs: sample.inputs.0,
@@ -664,6 +745,8 @@ fn run_cell(shared: &Shared) {
 /// program, the demo moves the robot.
 fn run_tick(st: &mut State, sample: &Sample) {
     st.previous = st.latest.replace(*sample);
+    st.now_s = sample.time_s;
+    st.power = st.power.at(sample.time_s);
     if st.impossible_circle {
         write_impossible_circle(&mut st.regs);
     }
@@ -673,6 +756,7 @@ fn run_tick(st: &mut State, sample: &Sample) {
         paused: false,
     } = &mut st.program
         && st.power == Power::Running
+        && st.safety.allows_motion()
     {
         outcome = runtime.tick(sample, &mut st.regs, &mut st.cell);
         for text in runtime.take_messages() {
@@ -701,7 +785,11 @@ fn run_tick(st: &mut State, sample: &Sample) {
         stream_sample(st, sample);
     }
     // The demo moves the robot only while no program owns it.
-    if !matches!(st.program, Program::Running { .. }) && st.demo && st.power == Power::Running {
+    if !matches!(st.program, Program::Running { .. })
+        && st.demo
+        && st.power == Power::Running
+        && st.safety.allows_motion()
+    {
         let idle = st.latest.is_some_and(|s| {
             s.motion.executing.is_none() && st.demo_last.is_none_or(|id| s.motion.is_over(id))
         });
@@ -788,6 +876,66 @@ fn write_impossible_circle(regs: &mut RegisterFile) {
     }
 }
 
+/// The safety system enters `mode`: a stop halts the arm and holds it (the cell refuses
+/// motions), pauses the program (protective and safeguard stops) or stops it (emergency
+/// stops, a violation, a fault, which also cut the arm's power); reduced mode only reads so.
+/// A protective stop is what UR's safety system raises for a collision or a path it cannot
+/// follow; the others come from the cell's inputs and the safety system itself.
+fn raise_safety(st: &mut State, mode: SafetyMode) {
+    if mode == SafetyMode::Normal || st.safety == mode {
+        return;
+    }
+    // A stop outranks reduced mode; an emergency stop, violation or fault outranks a
+    // protective or safeguard stop.
+    let rank = |m: SafetyMode| match m {
+        SafetyMode::Normal => 0,
+        SafetyMode::Reduced => 1,
+        SafetyMode::ProtectiveStop | SafetyMode::SafeguardStop | SafetyMode::Recovery => 2,
+        _ => 3,
+    };
+    if rank(mode) < rank(st.safety) {
+        return;
+    }
+    st.safety = mode;
+    st.log.push(format!("safety: {}", mode.name()));
+    if mode.allows_motion() {
+        return;
+    }
+    st.cell.trigger_protective_stop();
+    if mode == SafetyMode::ProtectiveStop {
+        st.protective_stop_at = Some(Instant::now());
+    }
+    if mode.powers_off() {
+        stop_program(st, format!("{}: program stopped", mode.name()));
+        st.power = Power::Off;
+    } else {
+        pause_program(st, "program paused");
+    }
+}
+
+/// The safety system leaves `mode` (if it is in it) for normal: the arm may move again once
+/// powered; a paused program stays paused (it is stopped and sent again).
+fn clear_safety(st: &mut State, mode: SafetyMode) {
+    if st.safety != mode || mode == SafetyMode::Normal {
+        return;
+    }
+    st.safety = SafetyMode::Normal;
+    st.protective_stop_at = None;
+    st.cell.unlock_protective_stop();
+    st.log.push(format!("safety: {} cleared", mode.name()));
+}
+
+/// Pauses a running program: its motion stops, nothing runs until it is stopped.
+fn pause_program(st: &mut State, why: &str) {
+    if let Program::Running { runtime, paused } = &mut st.program
+        && !*paused
+    {
+        runtime.halt_motion(&mut st.cell);
+        *paused = true;
+        st.log.push(why.to_owned());
+    }
+}
+
 fn stop_program(st: &mut State, reason: String) {
     st.impossible_circle = false;
     if let Program::Running { runtime, .. } = &mut st.program {
@@ -808,6 +956,7 @@ fn start_program(st: &mut State, program: Arc<urscript::Compiled>) {
     }
     st.heartbeat_at = Some(Instant::now());
     st.log.push(format!("program {} started", program.name()));
+    st.program_name = program.name().to_owned();
     st.program = Program::Running {
         runtime: Box::new(Runtime::start(program)),
         paused: false,
@@ -854,15 +1003,13 @@ fn stream_sample(st: &mut State, sample: &Sample) {
     }
 }
 
-/// Plausible joint positions (rad): no joint kinematics is modelled.
-const JOINTS_RAD: [f64; 6] = [0.0, -1.571, 1.571, -1.571, -1.571, 0.0];
-
 /// What the output fields of one data package are computed from.
 struct FieldContext {
     sample: Sample,
     tcp_pose: [f64; 6],
     tcp_offset: [f64; 6],
     tcp_speed: [f64; 6],
+    joints: ArmJoints,
     digital_outputs: u32,
     robot_mode: i32,
     safety: i32,
@@ -894,16 +1041,8 @@ impl FieldContext {
             }
             _ => [0.0; 6],
         };
-        let robot_mode = match (st.power, sample.robot_mode) {
-            (Power::Off, _) | (_, RobotMode::PowerOff) => 3,
-            (Power::Idle, _) | (_, RobotMode::Idle) => 5,
-            (Power::Running, RobotMode::Running) => 7,
-        };
-        let (safety, safety_bits) = match sample.safety {
-            SafetyStatus::Normal => (1, 1u32),
-            SafetyStatus::ProtectiveStop => (3, 1 << 2 | 1 << 10),
-            SafetyStatus::EmergencyStop => (7, 1 << 6 | 1 << 7 | 1 << 10),
-        };
+        let robot_mode = st.power.at(st.now_s).robot_mode().number();
+        let (safety, safety_bits) = (st.safety.number(), st.safety.status_bits());
         let running = matches!(st.program, Program::Running { .. });
         let paused = matches!(st.program, Program::Running { paused: true, .. });
         FieldContext {
@@ -911,6 +1050,7 @@ impl FieldContext {
             tcp_pose: crate::ur::link::pose_to_ur(&tcp),
             tcp_offset: crate::ur::link::pose_to_ur(&flange_from_tcp),
             tcp_speed,
+            joints: st.cell.joints_at(sample.time_s),
             digital_outputs: st.digital_outputs,
             robot_mode,
             safety,
@@ -920,6 +1060,7 @@ impl FieldContext {
                 (true, true) => 4,
                 (false, _) => 1,
             },
+            // RTDE guide: bit 0 power on, 1 program running, 2 teach button, 3 power button.
             robot_status_bits: u32::from(st.power != Power::Off) | u32::from(running) << 1,
             safety_status_bits: safety_bits,
             output_int: st.regs.output_int,
@@ -938,7 +1079,10 @@ impl FieldContext {
             "actual_TCP_pose" | "target_TCP_pose" => Value::Vector6d(self.tcp_pose),
             "actual_TCP_speed" | "target_TCP_speed" => Value::Vector6d(self.tcp_speed),
             "tcp_offset" => Value::Vector6d(self.tcp_offset),
-            "actual_q" | "target_q" => Value::Vector6d(JOINTS_RAD),
+            "actual_q" => Value::Vector6d(self.joints.actual),
+            "target_q" => Value::Vector6d(self.joints.target),
+            "actual_qd" => Value::Vector6d(self.joints.speed),
+            "target_qd" => Value::Vector6d(self.joints.target_speed),
             "actual_digital_input_bits" => Value::Uint64(u64::from(self.sample.inputs.0)),
             "actual_digital_output_bits" => Value::Uint64(u64::from(self.digital_outputs)),
             "robot_mode" => Value::Int32(self.robot_mode),
@@ -1001,71 +1145,5 @@ fn zero(data_type: DataType) -> Value {
         DataType::Vector6d => Value::Vector6d([0.0; 6]),
         DataType::Vector6Int32 => Value::Vector6Int32([0; 6]),
         DataType::Vector6Uint32 => Value::Vector6Uint32([0; 6]),
-    }
-}
-
-/// The dashboard's view of the controller.
-fn dashboard_state(st: &State, software: &ControllerVersion) -> DashboardState {
-    use dashboard::{RobotMode as DRobotMode, SafetyStatus as DSafety};
-    let safety = st.latest.map_or(SafetyStatus::Normal, |s| s.safety);
-    DashboardState {
-        robot_mode: match st.power {
-            Power::Off => DRobotMode::PowerOff,
-            Power::Idle => DRobotMode::Idle,
-            Power::Running => DRobotMode::Running,
-        },
-        safety_status: match safety {
-            SafetyStatus::Normal => DSafety::Normal,
-            SafetyStatus::ProtectiveStop => DSafety::ProtectiveStop,
-            SafetyStatus::EmergencyStop => DSafety::RobotEmergencyStop,
-        },
-        polyscope_version: format!(
-            "{}.{}.{}.{} (Mar 22 2022)",
-            software.major, software.minor, software.bugfix, software.build
-        ),
-        robot_model: "UR10".into(),
-        remote_control: true,
-        programs: Vec::new(),
-        // No PolyScope program is ever loaded here, and a script received on the primary
-        // or secondary port is none: so `play` is answered "Failed to execute: play" and
-        // changes nothing, even while such a script is paused after a protective stop.
-        // Dashboard `play` "starts the polyscope program currently loaded on the teach
-        // panel", while a socket-sent script has to be sent again (URCL maintainer in
-        // UniversalRobots/Universal_Robots_ROS_Driver issue #380; ROS driver issue #130,
-        // answered by the `resend_robot_program` service). The ROS 2 driver's
-        // `robot_state_helper.cpp` resumes a headless (socket-sent) program by re-sending
-        // it, and uses `play` only for a program loaded on the pendant. Whether `play` could
-        // resume a paused socket script on a real controller is not documented: refusing
-        // it is the stricter side (docs/ur-setup.md).
-        loaded_program: None,
-        program_running: matches!(st.program, Program::Running { .. }),
-        protective_stop_age_s: st
-            .protective_stop_at
-            .map_or(f64::INFINITY, |t| t.elapsed().as_secs_f64()),
-    }
-}
-
-/// Applies the effect of a dashboard command (the reply is computed before).
-fn dashboard_effect(st: &mut State, command: &dashboard::Command, age_s: f64) {
-    use dashboard::Command as C;
-    match command {
-        C::PowerOff => {
-            stop_program(st, "powered off from the dashboard".into());
-            st.cell.stop();
-            st.power = Power::Off;
-        }
-        C::PowerOn if st.power == Power::Off => st.power = Power::Idle,
-        C::BrakeRelease if st.power != Power::Off => st.power = Power::Running,
-        C::Stop => {
-            if matches!(st.program, Program::Running { .. }) {
-                stop_program(st, "stopped from the dashboard".into());
-            }
-        }
-        // The program stays paused: unlocking does not resume it.
-        C::UnlockProtectiveStop if age_s >= dashboard::PROTECTIVE_STOP_UNLOCK_DELAY_S => {
-            st.cell.unlock_protective_stop();
-            st.protective_stop_at = None;
-        }
-        _ => {}
     }
 }

@@ -48,6 +48,10 @@ pub enum SubPackage {
     ToolData = 2,
     MasterboardData = 3,
     CartesianInfo = 4,
+    KinematicsInfo = 5,
+    ConfigurationData = 6,
+    ForceModeData = 7,
+    AdditionalInfo = 8,
 }
 
 /// Where the layouts of one software version differ from the others.
@@ -80,24 +84,6 @@ impl Layout {
     }
 }
 
-/// UR's robot modes (`ROBOT_MODE_*`, 3.0 and later).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-#[repr(u8)]
-pub enum RobotMode {
-    PowerOff = 3,
-    Idle = 5,
-    Running = 7,
-}
-
-/// UR's safety modes (`SAFETY_MODE_*`) as the masterboard data carries them.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-#[repr(u8)]
-pub enum SafetyMode {
-    Normal = 1,
-    ProtectiveStop = 3,
-    RobotEmergencyStop = 7,
-}
-
 /// What one robot-state package says: the controller's state at one moment.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RobotState {
@@ -108,10 +94,16 @@ pub struct RobotState {
     pub protective_stopped: bool,
     pub program_running: bool,
     pub program_paused: bool,
-    pub robot_mode: RobotMode,
-    pub safety_mode: SafetyMode,
-    /// Joint positions, rad (actual and target alike).
-    pub joints_rad: [f64; 6],
+    /// UR's robot mode number (`ROBOT_MODE_*`, [`super::safety::RobotMode::number`]).
+    pub robot_mode: i32,
+    /// UR's safety mode number ([`super::safety::SafetyMode::number`]).
+    pub safety_mode: i32,
+    /// The reduced safety limits apply.
+    pub reduced: bool,
+    /// The arm, whose kinematics and limits the kinematics info and configuration data give.
+    pub model: super::kinematics::RobotModel,
+    /// The joints: actual, target and speed.
+    pub joints: super::cell::ArmJoints,
     /// The TCP pose in the base frame: metres and a rotation vector (rad), as the pendant.
     pub tcp_pose: [f64; 6],
     /// The TCP offset from the flange, metres and a rotation vector.
@@ -194,8 +186,103 @@ pub fn robot_state(state: &RobotState, layout: Layout) -> Vec<u8> {
         cartesian_info(w, state, layout);
         masterboard_data(w, state, layout);
         tool_data(w);
+        kinematics_info(w, state.model);
+        configuration_data(w, state.model);
+        force_mode_data(w);
+        additional_info(w);
     });
     w.bytes
+}
+
+/// The DH table of `model` as the controller lists it, metres and rad: (theta, a, d, alpha).
+fn dh_table(model: super::kinematics::RobotModel) -> ([f64; 6], [f64; 6], [f64; 6], [f64; 6]) {
+    let arm = super::kinematics::Arm::new(model);
+    let (a, d, alpha) = arm.dh_m();
+    ([0.0; 6], a, d, alpha)
+}
+
+/// Kinematics info (5): `uint32 checksum[6]`, `double dh_theta[6]`, `dh_a[6]`, `dh_d[6]`,
+/// `dh_alpha[6]`, `uint32 calibration_status` (URCL: "the docs say uint8, but then 3 bytes
+/// are left"): 225 bytes.
+fn kinematics_info(w: &mut Writer, model: super::kinematics::RobotModel) {
+    let (theta, a, d, alpha) = dh_table(model);
+    w.framed(SubPackage::KinematicsInfo as u8, |w| {
+        for i in 0..6u32 {
+            w.u32(0x1000_0000 + i); // checksums of the joints' calibration
+        }
+        for table in [theta, a, d, alpha] {
+            for v in table {
+                w.f64(v);
+            }
+        }
+        w.u32(0); // calibration status: as shipped (no calibration deltas)
+    });
+}
+
+/// Configuration data (6): the joint position limits (min, max) and motion limits (max
+/// speed, max acceleration) per joint, the default joint and tool speeds and
+/// accelerations, the equivalent radius, the DH table (a, d, alpha, theta), the masterboard
+/// version, controller box type, robot type and sub type, two reserved int16 (URCL reads
+/// them when present): 449 bytes.
+fn configuration_data(w: &mut Writer, model: super::kinematics::RobotModel) {
+    use super::kinematics::{JOINT_LIMIT_RAD, RobotModel as M};
+    let (theta, a, d, alpha) = dh_table(model);
+    let speeds = model.max_joint_speed_rad_s();
+    w.framed(SubPackage::ConfigurationData as u8, |w| {
+        for _ in 0..6 {
+            w.f64(-JOINT_LIMIT_RAD);
+            w.f64(JOINT_LIMIT_RAD);
+        }
+        for v in speeds {
+            w.f64(v);
+            w.f64(40.0); // max joint acceleration, rad/s² (not documented per model)
+        }
+        w.f64(1.05); // v_joint_default, rad/s (PolyScope's default joint speed, 60°/s)
+        w.f64(1.4); // a_joint_default, rad/s² (80°/s²)
+        w.f64(0.25); // v_tool_default, m/s (movel's default v)
+        w.f64(1.2); // a_tool_default, m/s² (movel's default a)
+        w.f64(model.reach_mm() / 1000.0); // eq_radius, m
+        for table in [a, d, alpha, theta] {
+            for v in table {
+                w.f64(v);
+            }
+        }
+        // URCL's RobotType: UR3 1, UR5 2, UR10 3, UR16 4.
+        let robot_type = match model {
+            M::Ur3 | M::Ur3e => 1,
+            M::Ur5 | M::Ur5e => 2,
+            M::Ur10 | M::Ur10e => 3,
+            M::Ur16e => 4,
+        };
+        w.i32(if model.is_e_series() { 4 } else { 3 }); // masterboard version
+        w.i32(if model.is_e_series() { 6 } else { 4 }); // controller box type
+        w.i32(robot_type);
+        w.i32(if model.is_e_series() { 3 } else { 1 }); // robot sub type
+        w.bytes.extend_from_slice(&0i16.to_be_bytes());
+        w.bytes.extend_from_slice(&0i16.to_be_bytes());
+    });
+}
+
+/// Force mode data (7): the wrench at the TCP (`double[6]`, N and N·m: none is measured)
+/// and the robot's dexterity (`double`).
+fn force_mode_data(w: &mut Writer) {
+    w.framed(SubPackage::ForceModeData as u8, |w| {
+        for _ in 0..6 {
+            w.f64(0.0);
+        }
+        w.f64(1.0);
+    });
+}
+
+/// Additional info (8): the teach pendant's button state, freedrive button enabled, IO
+/// enabled freedrive, then reserved bytes (URCL reads the remainder).
+fn additional_info(w: &mut Writer) {
+    w.framed(SubPackage::AdditionalInfo as u8, |w| {
+        w.u8(0);
+        w.bool(false);
+        w.bool(false);
+        w.u8(0);
+    });
 }
 
 fn robot_mode_data(w: &mut Writer, s: &RobotState, layout: Layout) {
@@ -212,7 +299,7 @@ fn robot_mode_data(w: &mut Writer, s: &RobotState, layout: Layout) {
         w.bool(s.protective_stopped); // isProtectiveStopped (isSecurityStopped on CB3)
         w.bool(s.program_running);
         w.bool(s.program_paused);
-        w.u8(s.robot_mode as u8);
+        w.u8(u8::try_from(s.robot_mode).unwrap_or(0));
         w.u8(0); // controlMode: position
         w.f64(1.0); // targetSpeedFraction
         w.f64(1.0); // speedScaling
@@ -229,10 +316,11 @@ fn joint_data(w: &mut Writer, s: &RobotState) {
     /// `JOINT_RUNNING_MODE`
     const JOINT_RUNNING: u8 = 253;
     w.framed(SubPackage::JointData as u8, |w| {
-        for q in s.joints_rad {
-            w.f64(q); // q_actual
-            w.f64(q); // q_target
-            w.f64(0.0); // qd_actual
+        let j = &s.joints;
+        for i in 0..6 {
+            w.f64(j.actual[i]); // q_actual
+            w.f64(j.target[i]); // q_target
+            w.f64(j.speed[i]); // qd_actual
             w.f32(0.5); // I_actual, A
             w.f32(48.0); // V_actual, V
             w.f32(30.0); // T_motor, °C
@@ -271,8 +359,8 @@ fn masterboard_data(w: &mut Writer, s: &RobotState, layout: Layout) {
         w.f32(48.0); // robotVoltage48V
         w.f32(1.0); // robotCurrent, A
         w.f32(0.1); // masterIOCurrent, A
-        w.u8(s.safety_mode as u8);
-        w.bool(false); // InReducedMode
+        w.u8(u8::try_from(s.safety_mode).unwrap_or(0));
+        w.bool(s.reduced); // InReducedMode
         w.bool(false); // euromap67InterfaceInstalled (so no euromap fields follow)
         w.u32(0); // used by UR's software only
         if layout.mode_inputs {
@@ -324,9 +412,16 @@ mod tests {
             protective_stopped: false,
             program_running: true,
             program_paused: false,
-            robot_mode: RobotMode::Running,
-            safety_mode: SafetyMode::Normal,
-            joints_rad: [0.0, -1.571, 1.571, -1.571, -1.571, 0.0],
+            robot_mode: 7,
+            safety_mode: 1,
+            reduced: false,
+            model: crate::virtual_controller::kinematics::RobotModel::Ur10e,
+            joints: crate::virtual_controller::cell::ArmJoints {
+                actual: [0.0, -1.571, 1.571, -1.571, -1.571, 0.0],
+                target: [0.0, -1.571, 1.571, -1.571, -1.571, 0.0],
+                speed: [0.0; 6],
+                target_speed: [0.0; 6],
+            },
             tcp_pose: [0.5, -0.2, 0.3, 0.0, 3.0, 0.0],
             tcp_offset: [0.0, 0.0, 0.18, 0.0, 0.0, 0.0],
             digital_inputs: inputs,

@@ -8,7 +8,7 @@ use std::sync::mpsc::{SyncSender, sync_channel};
 use std::thread;
 use std::time::{Duration, Instant};
 
-use crate::ur::dashboard::{self, GREETING};
+use crate::ur::dashboard::GREETING;
 use crate::ur::rtde::client::{FrameReader, RtdeError};
 use crate::ur::rtde::codec::{
     ClientPackage, ControllerPackage, DataType, DecodeError, FieldType, ProtocolVersion,
@@ -16,6 +16,7 @@ use crate::ur::rtde::codec::{
 use crate::ur::rtde::recipe::{Field, Recipe, known_field_type};
 use crate::ur::script;
 
+use super::dashboard_server;
 use super::secondary_stream::{self, Layout, STATE_PERIOD};
 use super::{OutputRecipe, Session, Shared, has_output, register};
 use crate::ur::secondary::RobotMessage;
@@ -481,15 +482,19 @@ fn serve_dashboard(mut stream: TcpStream, shared: &Arc<Shared>) {
             if st.frozen || st.dead {
                 continue;
             }
-            let state = super::dashboard_state(&st, &shared.software);
-            let reply = dashboard::reply_to_line(&line, &state);
-            if !reply.starts_with("could not understand")
-                && let Some(command) = dashboard::Command::parse(&line)
-            {
-                super::dashboard_effect(&mut st, &command, state.protective_stop_age_s);
+            let now_s = st.now_s;
+            let (reply, after) = dashboard_server::answer(&mut st, &shared.software, &line, now_s);
+            if after == dashboard_server::After::Shutdown {
+                st.dead = true;
+                super::kill_connections(&mut st);
+                shared
+                    .stop
+                    .store(true, std::sync::atomic::Ordering::Relaxed);
             }
             drop(st);
-            if stream.write_all(format!("{reply}\n").as_bytes()).is_err() {
+            if stream.write_all(format!("{reply}\n").as_bytes()).is_err()
+                || after != dashboard_server::After::Continue
+            {
                 return;
             }
         }

@@ -158,7 +158,13 @@ fn dashboard_answers_like_ur() {
     assert_eq!(d.robot_mode().expect("mode"), RobotMode::PowerOff);
     d.power_on().expect("power on");
     d.brake_release().expect("brakes");
-    assert_eq!(d.robot_mode().expect("mode"), RobotMode::Running);
+    // Powering on and releasing the brakes take their time (tests/it/ur/safety.rs).
+    assert_ne!(d.robot_mode().expect("mode"), RobotMode::Running);
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while d.robot_mode().expect("mode") != RobotMode::Running {
+        assert!(Instant::now() < deadline, "never RUNNING");
+        std::thread::sleep(Duration::from_millis(50));
+    }
 }
 
 /// Sends `text` to the secondary interface; returns the robot messages that come back on the
@@ -541,7 +547,20 @@ fn the_secondary_interface_streams_the_robot_state_at_10_hz() {
         let subs = state_sub_packages(p);
         let sizes: Vec<(u8, usize)> = subs.iter().map(|(t, b)| (*t, b.len())).collect();
         // 3.10 and later: robot mode 47, joint 251, cartesian 101, masterboard 75, tool 37.
-        assert_eq!(sizes, vec![(0, 47), (1, 251), (4, 101), (3, 75), (2, 37)]);
+        assert_eq!(
+            sizes,
+            vec![
+                (0, 47),
+                (1, 251),
+                (4, 101),
+                (3, 75),
+                (2, 37),
+                (5, 225),
+                (6, 449),
+                (7, 61),
+                (8, 9)
+            ]
+        );
         let mode = &subs[0].1;
         assert_eq!(mode[5 + 8 + 7], 7, "ROBOT_MODE_RUNNING");
         // isRealRobotConnected, isRealRobotEnabled, isRobotPowerOn: 1, 1, 1, as in the URSim
