@@ -22,8 +22,14 @@ pub const ROBOT_MESSAGE: u8 = 20;
 /// A package larger than this is not believed: the stream is not UR's (or lost its frame).
 pub const MAX_PACKAGE: usize = 1 << 20;
 
-/// Source byte of messages from the controller itself (-2 as i8).
-const SOURCE_CONTROLLER: u8 = 0xfe;
+/// Source byte of messages from the robot interface (MESSAGE_SOURCE_ROBOTINTERFACE, -2 as
+/// i8): texts and key messages.
+const SOURCE_ROBOT_INTERFACE: u8 = 0xfe;
+
+/// Source byte of runtime exceptions, which the RT machine that runs the program raises
+/// (MESSAGE_SOURCE_RTMACHINE, -3 as i8; UR's message source table, as client libraries of the
+/// primary interface copy it).
+const SOURCE_RT_MACHINE: u8 = 0xfd;
 
 /// A robot message from the controller.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -64,7 +70,10 @@ impl RobotMessage {
     pub fn encode(&self) -> Vec<u8> {
         let mut body = vec![ROBOT_MESSAGE];
         body.extend_from_slice(&0u64.to_be_bytes());
-        body.push(SOURCE_CONTROLLER);
+        body.push(match self {
+            RobotMessage::RuntimeException { .. } => SOURCE_RT_MACHINE,
+            _ => SOURCE_ROBOT_INTERFACE,
+        });
         match self {
             RobotMessage::Text(text) => {
                 body.push(0);

@@ -26,6 +26,7 @@
 //! interfaces (30011, 30012), the real-time interface (30003). The cell itself is reached only through [`cell::VirtualCell`].
 
 pub mod cell;
+mod programs;
 pub mod registers;
 pub mod secondary_stream;
 mod servers;
@@ -236,7 +237,9 @@ struct State {
     demo: bool,
     demo_next: usize,
     demo_last: Option<MotionId>,
-    log: Vec<String>,
+    log: programs::Log,
+    /// Secondary (`sec`) programs running beside the main program.
+    secondary: Vec<Runtime>,
 }
 
 struct Shared {
@@ -324,7 +327,8 @@ impl VirtualController {
                 demo: options.demo_motion,
                 demo_next: 0,
                 demo_last: None,
-                log: Vec::new(),
+                log: programs::Log::default(),
+                secondary: Vec::new(),
             }),
             stop: AtomicBool::new(false),
             next_session: AtomicU64::new(1),
@@ -453,7 +457,7 @@ impl VirtualController {
 
     /// What happened (program starts and stops, refused scripts, faults), oldest first.
     pub fn log(&self) -> Vec<String> {
-        self.shared.lock().log.clone()
+        self.shared.lock().log.to_vec()
     }
 
     /// Stops serving and closes every connection.
@@ -668,6 +672,8 @@ fn run_tick(st: &mut State, sample: &Sample) {
         write_impossible_circle(&mut st.regs);
     }
     let mut outcome = TickOutcome::Running;
+    let mut protective_stop = false;
+    let mut messages = (Vec::new(), 0);
     if let Program::Running {
         runtime,
         paused: false,
@@ -675,11 +681,21 @@ fn run_tick(st: &mut State, sample: &Sample) {
         && st.power == Power::Running
     {
         outcome = runtime.tick(sample, &mut st.regs, &mut st.cell);
-        for text in runtime.take_messages() {
-            st.log.push(format!("textmsg: {text}"));
-        }
         if runtime.take_watchdog_set() {
             st.heartbeat_at = Some(Instant::now());
+        }
+        protective_stop = runtime.take_protective_stop();
+        messages = runtime.take_messages();
+    }
+    post_messages(st, messages);
+    programs::tick_secondary(st, sample);
+    if protective_stop {
+        // `protective_stop()`: as the safety system would raise it.
+        st.cell.trigger_protective_stop();
+        st.protective_stop_at = Some(Instant::now());
+        st.log.push("protective stop (protective_stop())".into());
+        if let Program::Running { paused, .. } = &mut st.program {
+            *paused = true;
         }
     }
     match outcome {
@@ -687,6 +703,12 @@ fn run_tick(st: &mut State, sample: &Sample) {
         TickOutcome::Finished => stop_program(st, "the program finished".into()),
         TickOutcome::Failed(e) => {
             stop_program(st, format!("runtime error in line {}: {}", e.line, e.text));
+            if e.text == urscript::TOO_MUCH_BEHIND {
+                // The real-time loop could not keep up: a protective stop follows (UR
+                // script manual, "Thread scheduling").
+                st.cell.trigger_protective_stop();
+                st.protective_stop_at = Some(Instant::now());
+            }
             broadcast(
                 st,
                 &RobotMessage::RuntimeException {
@@ -726,7 +748,8 @@ fn watchdog(st: &mut State) {
         return;
     };
     let Some(w) = runtime.watchdog() else { return };
-    let allowed = Duration::from_secs_f64(1.0 / w.min_hz);
+    // A tiny frequency (1e-20 Hz) is a period no Duration holds: as good as never.
+    let allowed = Duration::try_from_secs_f64(1.0 / w.min_hz).unwrap_or(Duration::MAX);
     let Some(at) = st.heartbeat_at else { return };
     if at.elapsed() <= allowed {
         return;
@@ -790,11 +813,41 @@ fn write_impossible_circle(regs: &mut RegisterFile) {
 
 fn stop_program(st: &mut State, reason: String) {
     st.impossible_circle = false;
+    let mut stopped = None;
     if let Program::Running { runtime, .. } = &mut st.program {
         runtime.halt(&mut st.cell);
+        stopped = Some(runtime.name().to_owned());
     }
     st.log.push(reason.clone());
     st.program = Program::Stopped { reason };
+    // A real controller says so on the primary interface: a key message titled
+    // PROGRAM_XXX_STOPPED with the program's name (URCL's test_primary_client.cpp).
+    if let Some(name) = stopped {
+        broadcast(st, &program_key("PROGRAM_XXX_STOPPED", name));
+    }
+}
+
+fn program_key(title: &str, name: String) -> RobotMessage {
+    RobotMessage::Key {
+        code: 0,
+        argument: 0,
+        title: title.into(),
+        text: name,
+    }
+}
+
+/// Sends the program's `textmsg` texts as text messages on the primary interface, as a real
+/// controller does, and logs them.
+fn post_messages(st: &mut State, (texts, dropped): (Vec<String>, usize)) {
+    for text in texts {
+        st.log.push(format!("textmsg: {text}"));
+        broadcast(st, &RobotMessage::Text(text));
+    }
+    if dropped > 0 {
+        st.log.push(format!(
+            "{dropped} textmsg texts dropped: the program sends them faster than they go out"
+        ));
+    }
 }
 
 fn start_program(st: &mut State, program: Arc<urscript::Compiled>) {
@@ -808,10 +861,12 @@ fn start_program(st: &mut State, program: Arc<urscript::Compiled>) {
     }
     st.heartbeat_at = Some(Instant::now());
     st.log.push(format!("program {} started", program.name()));
+    let name = program.name().to_owned();
     st.program = Program::Running {
         runtime: Box::new(Runtime::start(program)),
         paused: false,
     };
+    broadcast(st, &program_key("PROGRAM_XXX_STARTED", name));
 }
 
 /// Sends the sample to every started RTDE session whose rate it falls on.

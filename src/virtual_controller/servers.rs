@@ -14,9 +14,9 @@ use crate::ur::rtde::codec::{
     ClientPackage, ControllerPackage, DataType, DecodeError, FieldType, ProtocolVersion,
 };
 use crate::ur::rtde::recipe::{Field, Recipe, known_field_type};
-use crate::ur::script;
 
 use super::secondary_stream::{self, Layout, STATE_PERIOD};
+use super::urscript::intake;
 use super::{OutputRecipe, Session, Shared, has_output, register};
 use crate::ur::secondary::RobotMessage;
 
@@ -504,14 +504,12 @@ const BUILD_DATE: &str = "22-03-2022, 10:00:00";
 /// robot messages too. This thread writes everything that goes out, so packages never
 /// interleave; the robot messages come through its outbox (a secondary one has none).
 ///
-/// A text is taken when it is complete: a program from its `def`/`sec` line to its `end` in
-/// the first column, or a single line. What URControl would not take as a program (no
-/// `def`/`sec` first, no `end` last: UR script manual, "Connecting to URControl") is refused
-/// with a runtime-exception message naming line 1 (to the primary connections) and not run;
-/// so is a program that does not compile (its line and column). A program that compiles
-/// runs. A script sent while the
-/// program is paused only stops it (UR's Client Library, issue #123). A text is bounded in
-/// size and in the time it may take to arrive. A client that reads nothing for long enough
+/// What arrives is taken piece by piece as it completes ([`intake`]): a program from its
+/// `def`/`sec` line to its `end` in the first column, a controller command, or any other line
+/// as a single-line program; [`super::programs`] compiles and starts or refuses each. A
+/// program that does not compile is refused with URControl's runtime-exception message (to
+/// the primary connections). A text is bounded in size and in the time it may take to
+/// arrive. A client that reads nothing for long enough
 /// to fill its socket's buffers is dropped after a 2 s write timeout.
 fn serve_secondary(mut stream: TcpStream, shared: &Arc<Shared>, primary: bool) {
     let (outbox, inbox) = sync_channel::<Vec<u8>>(64);
@@ -576,50 +574,19 @@ fn serve_secondary(mut stream: TcpStream, shared: &Arc<Shared>, primary: bool) {
             return;
         }
         let text = String::from_utf8_lossy(&buf).into_owned();
-        let first_code_line = text
-            .lines()
-            .map(str::trim)
-            .find(|l| !l.is_empty() && !l.starts_with('#'));
-        let complete = script::looks_complete(&text);
-        // A single command outside a `def` is complete at its newline.
-        let single = first_code_line
-            .is_some_and(|l| !(l.starts_with("def ") || l.starts_with("sec ")))
-            && text.contains('\n');
-        let closed_with_text = !open && !text.trim().is_empty();
-        if !complete && !single && !closed_with_text {
+        let (pieces, used) = intake::take(&text, !open);
+        if used >= text.len() {
+            buf.clear();
+        } else if used > 0 {
+            buf = text.as_bytes()[used..].to_vec();
+        }
+        if used > 0 {
+            started = None;
+        }
+        if pieces.is_empty() {
             continue;
         }
-        buf.clear();
-        started = None;
-        let mut st = shared.lock();
-        if st.dead {
-            return;
-        }
-        if matches!(st.program, super::Program::Running { paused: true, .. }) {
-            super::stop_program(
-                &mut st,
-                "a script sent while the program was paused: the program stopped, the script \
-                 was not run"
-                    .into(),
-            );
-            continue;
-        }
-        let refused = match script::frame_error(&text) {
-            Some(frame) => (1, 1, format!("syntax error: {frame}")),
-            None => match super::urscript::compile(&text) {
-                Ok(program) => {
-                    super::start_program(&mut st, Arc::new(program));
-                    continue;
-                }
-                Err(e) => (e.line, e.column, e.text),
-            },
-        };
-        let message = RobotMessage::RuntimeException {
-            line: i32::try_from(refused.0).unwrap_or(i32::MAX),
-            column: i32::try_from(refused.1).unwrap_or(i32::MAX),
-            text: format!("{}; script not run", refused.2),
-        };
-        st.log.push(message.to_string());
-        super::broadcast(&mut st, &message);
+        // Compiled here, outside the controller's lock; started under it.
+        super::programs::take(shared, pieces);
     }
 }

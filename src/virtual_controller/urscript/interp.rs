@@ -2,19 +2,32 @@
 //! and the program's threads, cooperatively scheduled on the controller's tick.
 //!
 //! Scoping follows the UR script manual ("Scoping rules"): a variable assigned with `global`
-//! is global; with `local` it is local to its function, masking a global of the same name;
-//! a free variable (no qualifier) is the global of that name if the program declares one,
-//! else a local. Functions and threads are known program wide. A name that is read but is
-//! neither a parameter, nor assigned in its function, nor a global, is a compile error.
+//! is global; with `local` it is local to its function, masking a global of the same name; a
+//! free variable (no qualifier) is the global of that name if the program has one, else a
+//! local. "Variables on the first scope level (first indentation) are treated as global, even
+//! if the global qualifier is missing or the local qualifier is used": every variable the
+//! program's own body assigns is a global, which its functions and threads read and write
+//! (URCL's script reads `MULT_jointstate` in its functions). Functions and threads are known
+//! program wide. A name that is read but is neither a parameter, nor assigned in its function,
+//! nor a global, is a compile error (`compile_error_name_not_found`).
 //!
 //! Threads (manual, "Threads"): `run t()` starts thread `t` and gives its handle, `kill`
 //! ends it (and the motion it commands), `join` waits for it. Each controller tick (a frame)
 //! every thread that is not waiting runs until it executes a time-consuming statement
-//! (`sync()`, a motion, `stopl`, `join`); `enter_critical`/`exit_critical` keep the other
-//! threads from running in between. A thread that uses up its frame's instruction budget
+//! (`sync()`, `sleep`, a motion, `stopl`, `join`); `enter_critical`/`exit_critical` keep the
+//! other threads from running in between. A thread that uses up its slice of the frame
 //! without one is not runnable until the next frame (manual, "Thread scheduling": a thread
 //! that uses up its time slice "by computational heavy instructions (such as an infinite loop
 //! that do not control the robot) ... is not allowed to run until the next frame starts").
+//! The program as a whole has a budget per frame ([`Limits`]): when its threads want more
+//! than that for a while (many threads looping without `sync()`), the controller cannot keep
+//! its real-time loop and the program stops with "Runtime is too much behind", URControl's
+//! words for it (UR script manual, "Secondary Program Limitations"), instead of slowing the
+//! controller's data streams.
+//!
+//! A `sec` program (a secondary program) runs beside the main one, to its end within one
+//! frame; what would take time there (a motion, `sleep`, `sync()`) is "Runtime is too much
+//! behind" as on a controller (same manual page).
 
 use std::collections::HashMap;
 use std::sync::Arc;
@@ -22,19 +35,40 @@ use std::sync::Arc;
 use nalgebra::Isometry3;
 
 use super::builtins::{self, Builtin, Ctx, Outcome, ParamDefault, RobotState};
-use super::parser::{BinOp, Expr, ExprKind, Pos, Program, Scope, Stmt, UnOp};
-use super::{CompileError, RuntimeError, Watchdog};
+use super::parser::{Expr, ExprKind, Param, Pos, Program, Scope, Stmt, UnOp};
+use super::value::{self, Meter};
+use super::{CompileError, CompileErrorKind, RuntimeError, Watchdog};
 use crate::robot::Sample;
 use crate::virtual_controller::cell::VirtualCell;
 use crate::virtual_controller::registers::RegisterFile;
 
-/// The longest list a program can build (tcfcal's script uses 3): lists are values without
-/// allocation.
-pub const MAX_LIST: usize = 8;
+pub use super::value::Value;
 
-/// Instructions a thread may run in one frame (tick) before it waits for the next one. The
-/// control script's main loop runs about 300 per pass.
-const TICK_BUDGET: u32 = 20_000;
+/// How much a program may do per controller tick.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Limits {
+    /// Instructions one thread may run in one frame before it waits for the next one (the
+    /// control scripts' main loops run a few hundred a pass).
+    pub thread_slice: u32,
+    /// Instructions all the program's threads together may run in one frame.
+    pub program_budget: u32,
+    /// Frames in a row in which the program wanted more than its budget before it is stopped
+    /// ("Runtime is too much behind").
+    pub behind_frames: u32,
+}
+
+impl Default for Limits {
+    fn default() -> Self {
+        Limits {
+            thread_slice: 20_000,
+            program_budget: 60_000,
+            behind_frames: 50,
+        }
+    }
+}
+
+/// URControl's text when the program takes more time than the real-time loop has.
+pub const TOO_MUCH_BEHIND: &str = "Runtime is too much behind";
 
 /// How deep functions may call each other.
 const MAX_CALL_DEPTH: usize = 64;
@@ -42,50 +76,8 @@ const MAX_CALL_DEPTH: usize = 64;
 /// How many threads may run at once (the program's own included).
 const MAX_THREADS: usize = 64;
 
-/// A list of numbers (`ints` has bit i set when item i is an int).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct List {
-    pub len: u8,
-    pub ints: u8,
-    pub items: [f64; MAX_LIST],
-}
-
-/// A URScript value. Strings are the program's constants, by index.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Value {
-    None,
-    Bool(bool),
-    Int(i64),
-    Float(f64),
-    Str(u32),
-    List(List),
-    Pose([f64; 6]),
-    Thread { slot: u32, generation: u32 },
-}
-
-impl Value {
-    pub fn type_name(&self) -> &'static str {
-        match self {
-            Value::None => "none",
-            Value::Bool(_) => "bool",
-            Value::Int(_) => "int",
-            Value::Float(_) => "float",
-            Value::Str(_) => "string",
-            Value::List(_) => "list",
-            Value::Pose(_) => "pose",
-            Value::Thread { .. } => "thread",
-        }
-    }
-
-    /// An int or float as f64.
-    pub fn number(&self) -> Option<f64> {
-        match self {
-            Value::Int(v) => Some(*v as f64),
-            Value::Float(v) => Some(*v),
-            _ => None,
-        }
-    }
-}
+/// How many values a thread's stack may hold (locals of every frame and temporaries).
+const MAX_STACK: usize = 8192;
 
 /// One instruction.
 #[derive(Debug, Clone, Copy)]
@@ -93,14 +85,17 @@ enum Op {
     Const(u32),
     LoadLocal(u16),
     StoreLocal(u16),
-    LoadGlobal(u16),
-    StoreGlobal(u16),
-    MakeList(u8),
+    LoadGlobal(u32),
+    StoreGlobal(u32),
+    /// Pops the value, then `n` indices: `x[i]...[k] = value`.
+    StoreIndexLocal(u16, u8),
+    StoreIndexGlobal(u32, u8),
+    MakeList(u32),
     MakePose,
     Index,
     Neg,
     Not,
-    Bin(BinOp),
+    Bin(super::parser::BinOp),
     Jump(u32),
     JumpIfFalse(u32),
     Call(u16),
@@ -111,6 +106,7 @@ enum Op {
     Kill,
     Join,
     Critical(bool),
+    Halt,
 }
 
 /// A compiled function, thread or the program itself.
@@ -126,16 +122,21 @@ struct Func {
 #[derive(Debug)]
 pub struct Compiled {
     name: String,
+    secondary: bool,
     funcs: Vec<Func>,
     consts: Vec<Value>,
-    strings: Vec<String>,
     globals: Vec<String>,
 }
 
 impl Compiled {
-    /// The program's name (its `def`).
+    /// The program's name (its `def` or `sec`).
     pub fn name(&self) -> &str {
         &self.name
+    }
+
+    /// Whether it is a secondary (`sec`) program.
+    pub fn is_secondary(&self) -> bool {
+        self.secondary
     }
 }
 
@@ -148,7 +149,7 @@ enum Kind {
 struct Unit<'a> {
     kind: Kind,
     name: &'a str,
-    params: &'a [String],
+    params: &'a [Param],
     body: &'a [Stmt],
     pos: Pos,
 }
@@ -157,7 +158,17 @@ fn compile_error(pos: Pos, text: String) -> CompileError {
     CompileError {
         line: pos.line,
         column: pos.column,
-        text: format!("compile error: {text}"),
+        text,
+        kind: CompileErrorKind::Type,
+    }
+}
+
+fn name_not_found(pos: Pos, name: &str, text: String) -> CompileError {
+    CompileError {
+        line: pos.line,
+        column: pos.column,
+        text,
+        kind: CompileErrorKind::NameNotFound(name.to_owned()),
     }
 }
 
@@ -221,36 +232,30 @@ fn assignments<'a>(body: &'a [Stmt], out: &mut Vec<(Scope, &'a str)>) {
 
 struct Pool {
     consts: Vec<Value>,
-    strings: Vec<String>,
-    globals: HashMap<String, u16>,
-    units: HashMap<String, (u16, Kind, usize)>,
+    globals: HashMap<String, u32>,
+    /// Functions and threads: index, kind, parameters.
+    units: HashMap<String, (u16, Kind, Vec<Param>)>,
 }
 
 impl Pool {
     fn constant(&mut self, v: Value) -> u32 {
-        if let Some(i) = self.consts.iter().position(|c| *c == v) {
+        // Small constants repeat; strings are compared by text.
+        if let Some(i) = self.consts.iter().position(|c| *c == v && same_kind(c, &v)) {
             return i as u32;
         }
         self.consts.push(v);
         (self.consts.len() - 1) as u32
     }
+}
 
-    fn string(&mut self, s: &str) -> Value {
-        let i = match self.strings.iter().position(|c| c == s) {
-            Some(i) => i,
-            None => {
-                self.strings.push(s.to_owned());
-                self.strings.len() - 1
-            }
-        };
-        Value::Str(i as u32)
-    }
+fn same_kind(a: &Value, b: &Value) -> bool {
+    std::mem::discriminant(a) == std::mem::discriminant(b)
 }
 
 #[derive(Clone, Copy)]
 enum Slot {
     Local(u16),
-    Global(u16),
+    Global(u32),
 }
 
 struct FnCompiler<'p> {
@@ -259,6 +264,9 @@ struct FnCompiler<'p> {
     locals: Vec<String>,
     code: Vec<Op>,
     pos: Vec<Pos>,
+    /// The loops around the code being compiled: where `continue` jumps, and the `break`
+    /// jumps to patch at the loop's end.
+    loops: Vec<(u32, Vec<usize>)>,
 }
 
 impl FnCompiler<'_> {
@@ -300,6 +308,13 @@ impl FnCompiler<'_> {
         Ok(())
     }
 
+    fn unknown(&self, name: &str, pos: Pos) -> CompileError {
+        if self.pool.units.contains_key(name) || builtins::lookup(name).is_some() {
+            return compile_error(pos, format!("`{name}` is a function, not a variable"));
+        }
+        name_not_found(pos, name, format!("undefined variable `{name}`"))
+    }
+
     fn stmt(&mut self, s: &Stmt) -> Result<(), CompileError> {
         match s {
             Stmt::Def { .. } | Stmt::Thread { .. } => {}
@@ -326,6 +341,24 @@ impl FnCompiler<'_> {
                     None => return Err(compile_error(*pos, format!("cannot assign `{name}`"))),
                 };
             }
+            Stmt::AssignIndex {
+                name,
+                indices,
+                value,
+                pos,
+            } => {
+                let n = u8::try_from(indices.len())
+                    .map_err(|_| compile_error(*pos, "too many indices".into()))?;
+                for i in indices {
+                    self.expr(i)?;
+                }
+                self.expr(value)?;
+                match self.resolve(name) {
+                    Some(Slot::Local(l)) => self.emit(Op::StoreIndexLocal(l, n), *pos),
+                    Some(Slot::Global(g)) => self.emit(Op::StoreIndexGlobal(g, n), *pos),
+                    None => return Err(self.unknown(name, *pos)),
+                };
+            }
             Stmt::Expr(e) => {
                 self.expr(e)?;
                 self.emit(Op::Pop, e.pos);
@@ -350,10 +383,33 @@ impl FnCompiler<'_> {
                 let start = self.here();
                 self.expr(cond)?;
                 let exit = self.emit(Op::JumpIfFalse(0), cond.pos);
+                self.loops.push((start, Vec::new()));
                 self.block(body)?;
                 self.emit(Op::Jump(start), cond.pos);
                 let end = self.here();
                 self.patch(exit, end);
+                if let Some((_, breaks)) = self.loops.pop() {
+                    for at in breaks {
+                        self.patch(at, end);
+                    }
+                }
+            }
+            Stmt::Break(pos) => {
+                let at = self.emit(Op::Jump(0), *pos);
+                match self.loops.last_mut() {
+                    Some((_, breaks)) => breaks.push(at),
+                    None => return Err(compile_error(*pos, "`break` outside a loop".into())),
+                }
+            }
+            Stmt::Continue(pos) => match self.loops.last() {
+                Some((start, _)) => {
+                    let start = *start;
+                    self.emit(Op::Jump(start), *pos);
+                }
+                None => return Err(compile_error(*pos, "`continue` outside a loop".into())),
+            },
+            Stmt::Halt(pos) => {
+                self.emit(Op::Halt, *pos);
             }
             Stmt::Return { value, pos } => {
                 match value {
@@ -396,8 +452,7 @@ impl FnCompiler<'_> {
                 self.emit(Op::Const(k), pos);
             }
             ExprKind::Str(s) => {
-                let v = self.pool.string(s);
-                let k = self.pool.constant(v);
+                let k = self.pool.constant(Value::constant_string(s));
                 self.emit(Op::Const(k), pos);
             }
             ExprKind::Var(name) => match self.resolve(name) {
@@ -407,30 +462,23 @@ impl FnCompiler<'_> {
                 Some(Slot::Global(g)) => {
                     self.emit(Op::LoadGlobal(g), pos);
                 }
-                None if self.pool.units.contains_key(name.as_str())
-                    || builtins::lookup(name).is_some() =>
-                {
-                    return Err(compile_error(
-                        pos,
-                        format!("`{name}` is a function, not a variable"),
-                    ));
-                }
-                None => return Err(compile_error(pos, format!("undefined variable `{name}`"))),
+                None => return Err(self.unknown(name, pos)),
             },
             ExprKind::List(items) => {
-                if items.len() > MAX_LIST {
+                if items.len() > value::MAX_LIST {
                     return Err(compile_error(
                         pos,
                         format!(
-                            "a list of {} elements (the virtual controller's lists hold at most {MAX_LIST})",
-                            items.len()
+                            "a list of {} items (the virtual controller's lists hold at most {})",
+                            items.len(),
+                            value::MAX_LIST
                         ),
                     ));
                 }
                 for i in items {
                     self.expr(i)?;
                 }
-                self.emit(Op::MakeList(items.len() as u8), pos);
+                self.emit(Op::MakeList(items.len() as u32), pos);
             }
             ExprKind::Pose(items) => {
                 if items.len() != 6 {
@@ -469,53 +517,74 @@ impl FnCompiler<'_> {
                     let f = *f;
                     self.emit(Op::Run(f), pos);
                 }
-                _ => return Err(compile_error(pos, format!("`{name}` is not a thread"))),
+                Some(_) => return Err(compile_error(pos, format!("`{name}` is not a thread"))),
+                None => {
+                    return Err(name_not_found(
+                        pos,
+                        name,
+                        format!("`{name}` is not a thread"),
+                    ));
+                }
             },
             ExprKind::Call { name, args, kwargs } => self.call(name, args, kwargs, pos)?,
         }
         Ok(())
     }
 
-    fn call(
+    /// The value of a default parameter: a constant (a number, bool, string, or a list or
+    /// pose of them, with signs).
+    fn constant_of(&mut self, e: &Expr) -> Result<Value, CompileError> {
+        let bad = || {
+            compile_error(
+                e.pos,
+                "a default value must be a constant (a number, bool, string, list or pose)".into(),
+            )
+        };
+        Ok(match &e.kind {
+            ExprKind::Int(v) => Value::Int(*v),
+            ExprKind::Float(v) => Value::Float(*v),
+            ExprKind::Bool(v) => Value::Bool(*v),
+            ExprKind::Str(s) => Value::constant_string(s),
+            ExprKind::Unary(UnOp::Neg, a) => match self.constant_of(a)? {
+                Value::Int(v) => Value::Int(v.checked_neg().ok_or_else(bad)?),
+                Value::Float(v) => Value::Float(-v),
+                _ => return Err(bad()),
+            },
+            ExprKind::List(items) | ExprKind::Pose(items) => {
+                let values = items
+                    .iter()
+                    .map(|i| self.constant_of(i))
+                    .collect::<Result<Vec<_>, _>>()?;
+                if matches!(e.kind, ExprKind::Pose(_)) {
+                    let numbers: Option<Vec<f64>> = values.iter().map(Value::number).collect();
+                    let pose: [f64; 6] = numbers.and_then(|n| n.try_into().ok()).ok_or_else(bad)?;
+                    Value::Pose(pose)
+                } else {
+                    // Constants are bounded by the program text; not charged.
+                    Value::list(values, &Meter::default()).map_err(|t| compile_error(e.pos, t))?
+                }
+            }
+            _ => return Err(bad()),
+        })
+    }
+
+    /// Arguments in parameter order: positional, then by keyword, then defaults.
+    fn arguments<'e>(
         &mut self,
         name: &str,
-        args: &[Expr],
-        kwargs: &[(String, Expr)],
+        params: &[(String, Option<Value>)],
+        args: &'e [Expr],
+        kwargs: &'e [(String, Expr)],
         pos: Pos,
     ) -> Result<(), CompileError> {
-        if let Some((f, kind, params)) = self.pool.units.get(name).copied() {
-            if kind == Kind::Thread {
-                return Err(compile_error(
-                    pos,
-                    format!("`{name}` is a thread: start it with `run {name}()`"),
-                ));
-            }
-            if !kwargs.is_empty() || args.len() != params {
-                return Err(compile_error(
-                    pos,
-                    format!(
-                        "wrong number of arguments: `{name}` takes {params}, got {}",
-                        args.len() + kwargs.len()
-                    ),
-                ));
-            }
-            for a in args {
-                self.expr(a)?;
-            }
-            self.emit(Op::Call(f), pos);
-            return Ok(());
-        }
-        let Some((builtin, params)) = builtins::lookup(name) else {
-            return Err(compile_error(pos, format!("unknown function `{name}`")));
-        };
-        let required = params.iter().filter(|p| p.default.is_none()).count();
+        let required = params.iter().filter(|p| p.1.is_none()).count();
         let wrong = || {
             compile_error(
                 pos,
                 format!(
-                    "wrong number of arguments: `{name}` takes {}{}, got {}",
+                    "{name} takes {}{} arguments ({} given)",
                     if required == params.len() {
-                        String::new()
+                        "exactly ".to_owned()
                     } else {
                         format!("{required} to ")
                     },
@@ -532,35 +601,88 @@ impl FnCompiler<'_> {
             *slot = Some(a);
         }
         for (key, e) in kwargs {
-            let Some(i) = params.iter().position(|p| p.name == key) else {
+            let Some(i) = params.iter().position(|p| p.0 == *key) else {
                 return Err(compile_error(
                     pos,
-                    format!("`{name}` has no argument `{key}`"),
+                    format!("{name} has no argument `{key}`"),
                 ));
             };
             if given[i].is_some() {
                 return Err(compile_error(
                     pos,
-                    format!("argument `{key}` of `{name}` given twice"),
+                    format!("argument `{key}` of {name} given twice"),
                 ));
             }
             given[i] = Some(e);
         }
         for (p, g) in params.iter().zip(given) {
-            match (g, p.default) {
+            match (g, &p.1) {
                 (Some(e), _) => self.expr(e)?,
                 (None, Some(d)) => {
-                    let v = match d {
-                        ParamDefault::Int(v) => Value::Int(v),
-                        ParamDefault::Float(v) => Value::Float(v),
-                        ParamDefault::Str(s) => self.pool.string(s),
-                    };
-                    let k = self.pool.constant(v);
+                    let k = self.pool.constant(d.clone());
                     self.emit(Op::Const(k), pos);
                 }
                 (None, None) => return Err(wrong()),
             }
         }
+        Ok(())
+    }
+
+    fn call(
+        &mut self,
+        name: &str,
+        args: &[Expr],
+        kwargs: &[(String, Expr)],
+        pos: Pos,
+    ) -> Result<(), CompileError> {
+        if let Some((f, kind, params)) = self.pool.units.get(name).cloned() {
+            if kind == Kind::Thread {
+                return Err(compile_error(
+                    pos,
+                    format!("`{name}` is a thread: start it with `run {name}()`"),
+                ));
+            }
+            let params = params
+                .iter()
+                .map(|p| {
+                    let d = match &p.default {
+                        Some(e) => Some(self.constant_of(e)?),
+                        None => None,
+                    };
+                    Ok((p.name.clone(), d))
+                })
+                .collect::<Result<Vec<_>, CompileError>>()?;
+            self.arguments(name, &params, args, kwargs, pos)?;
+            self.emit(Op::Call(f), pos);
+            return Ok(());
+        }
+        let Some((builtin, params)) = builtins::lookup(name) else {
+            return Err(name_not_found(
+                pos,
+                name,
+                format!("unknown function `{name}`"),
+            ));
+        };
+        let params: Vec<(String, Option<Value>)> = params
+            .iter()
+            .map(|p| {
+                (
+                    p.name.to_owned(),
+                    p.default.map(|d| match d {
+                        ParamDefault::Int(v) => Value::Int(v),
+                        ParamDefault::Float(v) => Value::Float(v),
+                        ParamDefault::Bool(v) => Value::Bool(v),
+                        ParamDefault::Str(s) => Value::constant_string(s),
+                        ParamDefault::Pose(p) => Value::Pose(p),
+                        ParamDefault::Numbers(n) => {
+                            Value::numbers(n, &Meter::default()).unwrap_or(Value::None)
+                        }
+                        ParamDefault::None => Value::None,
+                    }),
+                )
+            })
+            .collect();
+        self.arguments(name, &params, args, kwargs, pos)?;
         self.emit(Op::Builtin(builtin), pos);
         Ok(())
     }
@@ -578,7 +700,6 @@ pub fn compile(program: &Program) -> Result<Compiled, CompileError> {
     collect_units(&program.body, &mut units);
     let mut pool = Pool {
         consts: Vec::new(),
-        strings: Vec::new(),
         globals: HashMap::new(),
         units: HashMap::new(),
     };
@@ -589,9 +710,11 @@ pub fn compile(program: &Program) -> Result<Compiled, CompileError> {
                 format!("`{}` is the name of a built-in function", u.name),
             ));
         }
+        let index = u16::try_from(i)
+            .map_err(|_| compile_error(u.pos, "more than 65535 functions".into()))?;
         if pool
             .units
-            .insert(u.name.to_owned(), (i as u16, u.kind, u.params.len()))
+            .insert(u.name.to_owned(), (index, u.kind, u.params.to_vec()))
             .is_some()
         {
             return Err(compile_error(
@@ -600,34 +723,39 @@ pub fn compile(program: &Program) -> Result<Compiled, CompileError> {
             ));
         }
     }
+    // Globals: every name the program's own body assigns (the first scope level, qualifier
+    // or not), and every name assigned with `global` anywhere.
     let mut globals = Vec::new();
-    for u in &units {
+    for (n, u) in units.iter().enumerate() {
         let mut assigned = Vec::new();
         assignments(u.body, &mut assigned);
         for (scope, name) in assigned {
-            if scope == Scope::Global && !pool.globals.contains_key(name) {
-                pool.globals.insert(name.to_owned(), globals.len() as u16);
+            if (n == 0 || scope == Scope::Global) && !pool.globals.contains_key(name) {
+                pool.globals.insert(name.to_owned(), globals.len() as u32);
                 globals.push(name.to_owned());
             }
         }
     }
     let mut funcs = Vec::new();
-    for u in &units {
+    for (n, u) in units.iter().enumerate() {
         let mut assigned = Vec::new();
         assignments(u.body, &mut assigned);
-        let mut declared_local: Vec<String> = u.params.to_vec();
-        let mut locals: Vec<String> = u.params.to_vec();
-        for (scope, name) in &assigned {
-            let local = match scope {
-                Scope::Local => {
-                    declared_local.push((*name).to_owned());
-                    true
+        let params: Vec<String> = u.params.iter().map(|p| p.name.clone()).collect();
+        let mut declared_local: Vec<String> = params.clone();
+        let mut locals: Vec<String> = params.clone();
+        if n > 0 {
+            for (scope, name) in &assigned {
+                let local = match scope {
+                    Scope::Local => {
+                        declared_local.push((*name).to_owned());
+                        true
+                    }
+                    Scope::Free => !pool.globals.contains_key(*name),
+                    Scope::Global => false,
+                };
+                if local && !locals.iter().any(|l| l == name) {
+                    locals.push((*name).to_owned());
                 }
-                Scope::Free => !pool.globals.contains_key(*name),
-                Scope::Global => false,
-            };
-            if local && !locals.iter().any(|l| l == name) {
-                locals.push((*name).to_owned());
             }
         }
         let mut fc = FnCompiler {
@@ -636,6 +764,7 @@ pub fn compile(program: &Program) -> Result<Compiled, CompileError> {
             locals,
             code: Vec::new(),
             pos: Vec::new(),
+            loops: Vec::new(),
         };
         fc.block(u.body)?;
         let k = fc.pool.constant(Value::None);
@@ -650,21 +779,23 @@ pub fn compile(program: &Program) -> Result<Compiled, CompileError> {
     }
     Ok(Compiled {
         name: program.name.clone(),
+        secondary: program.secondary,
         funcs,
         consts: pool.consts,
-        strings: pool.strings,
         globals,
     })
 }
 
 /// What a thread waits for.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub enum Wait {
     /// Runs at the next chance.
     #[default]
     Ready,
     /// The next tick (`sync()`).
     Tick,
+    /// The controller's clock at or past this time, s (`sleep`).
+    Until(f64),
     /// The end of a motion.
     Motion(crate::robot::MotionId),
     /// The robot at rest (`stopl`).
@@ -695,7 +826,7 @@ struct Thread {
 #[derive(Debug, Clone, PartialEq)]
 pub enum TickOutcome {
     Running,
-    /// The program's main function returned.
+    /// The program's main function returned, or ran `halt`.
     Finished,
     /// A runtime error: the program stops.
     Failed(RuntimeError),
@@ -709,13 +840,24 @@ pub struct Runtime {
     threads: Vec<Thread>,
     critical_owner: Option<usize>,
     robot: RobotState,
+    meter: Meter,
+    limits: Limits,
+    /// Frames in a row in which the program wanted more than its budget.
+    behind: u32,
+    /// Instructions run in the last tick (for tests and the log).
+    last_tick_work: u32,
+    halted: bool,
 }
 
 impl Runtime {
     /// The program at its first line, the TCP at the flange.
     pub fn start(program: Arc<Compiled>) -> Self {
+        Runtime::with_limits(program, Limits::default())
+    }
+
+    /// The program with other per-tick limits (tests).
+    pub fn with_limits(program: Arc<Compiled>, limits: Limits) -> Self {
         let mut main = Thread::default();
-        main.stack.reserve(64);
         let n = program.funcs[0].locals.len();
         main.stack.extend(std::iter::repeat_n(Value::None, n));
         main.frames.push(Frame {
@@ -729,7 +871,22 @@ impl Runtime {
             threads: vec![main],
             critical_owner: None,
             robot: RobotState::default(),
+            meter: Meter::default(),
+            limits,
+            behind: 0,
+            last_tick_work: 0,
+            halted: false,
         }
+    }
+
+    /// The program's name.
+    pub fn name(&self) -> &str {
+        self.program.name()
+    }
+
+    /// Whether it is a secondary (`sec`) program.
+    pub fn is_secondary(&self) -> bool {
+        self.program.secondary
     }
 
     /// The active TCP (`set_tcp`), flange frame, mm.
@@ -747,9 +904,28 @@ impl Runtime {
         std::mem::take(&mut self.robot.watchdog_set)
     }
 
-    /// The `textmsg` texts since the last call.
-    pub fn take_messages(&mut self) -> Vec<String> {
-        std::mem::take(&mut self.robot.messages)
+    /// The `textmsg` texts since the last call (at most [`builtins::MAX_MESSAGES`] a tick;
+    /// how many more were dropped).
+    pub fn take_messages(&mut self) -> (Vec<String>, usize) {
+        (
+            std::mem::take(&mut self.robot.messages),
+            std::mem::take(&mut self.robot.messages_dropped),
+        )
+    }
+
+    /// Whether the program asked for a protective stop (`protective_stop()`).
+    pub fn take_protective_stop(&mut self) -> bool {
+        std::mem::take(&mut self.robot.protective_stop)
+    }
+
+    /// Bytes of strings and lists the program holds.
+    pub fn heap_bytes(&self) -> usize {
+        self.meter.held()
+    }
+
+    /// Instructions the program ran in its last tick.
+    pub fn last_tick_work(&self) -> u32 {
+        self.last_tick_work
     }
 
     /// The program stops (watchdog, dashboard, a new program): its motion stops.
@@ -765,8 +941,8 @@ impl Runtime {
         self.robot.planner.halt(cell);
     }
 
-    /// One controller tick: the threads see `sample` (motions over, the robot at rest) and
-    /// run until each waits again.
+    /// One controller tick: the threads see `sample` (motions over, the robot at rest, the
+    /// time) and run until each waits again, within the program's budget.
     pub fn tick(
         &mut self,
         sample: &Sample,
@@ -776,6 +952,7 @@ impl Runtime {
         for i in 0..self.threads.len() {
             let ready = match self.threads[i].wait {
                 Wait::Ready | Wait::Tick => true,
+                Wait::Until(t) => sample.time_s + 1e-9 >= t,
                 Wait::Motion(id) => {
                     let over = sample.motion.is_over(id);
                     if over {
@@ -795,19 +972,61 @@ impl Runtime {
             }
         }
         let program = Arc::clone(&self.program);
+        let secondary = program.secondary;
+        let mut budget = self.limits.program_budget;
+        let mut starved = false;
         let mut i = 0;
         while i < self.threads.len() {
             if self.critical_owner.is_some_and(|o| o != i) {
                 i += 1;
                 continue;
             }
-            if self.threads[i].wait == Wait::Ready
-                && let Err(e) = self.run_thread(i, &program, sample, regs, cell)
-            {
-                self.halt(cell);
-                return TickOutcome::Failed(e);
+            if self.threads[i].wait == Wait::Ready {
+                if budget == 0 {
+                    starved = true;
+                    break;
+                }
+                let slice = if secondary {
+                    budget
+                } else {
+                    self.limits.thread_slice.min(budget)
+                };
+                match self.run_thread(i, &program, sample, regs, cell, slice) {
+                    Ok(used) => budget = budget.saturating_sub(used),
+                    Err(e) => {
+                        self.halt(cell);
+                        return TickOutcome::Failed(e);
+                    }
+                }
+                if self.halted {
+                    self.halt(cell);
+                    return TickOutcome::Finished;
+                }
             }
             i += 1;
+        }
+        self.last_tick_work = self.limits.program_budget - budget;
+        if secondary && self.threads[0].wait != Wait::Done {
+            // A secondary program runs to its end within one frame.
+            self.halt(cell);
+            return TickOutcome::Failed(RuntimeError {
+                line: 0,
+                column: 0,
+                text: TOO_MUCH_BEHIND.into(),
+            });
+        }
+        if starved || budget == 0 {
+            self.behind += 1;
+            if self.behind >= self.limits.behind_frames {
+                self.halt(cell);
+                return TickOutcome::Failed(RuntimeError {
+                    line: 0,
+                    column: 0,
+                    text: TOO_MUCH_BEHIND.into(),
+                });
+            }
+        } else {
+            self.behind = 0;
         }
         if self.threads[0].wait == Wait::Done {
             self.halt(cell);
@@ -851,6 +1070,7 @@ impl Runtime {
         }
     }
 
+    /// Runs thread `i` for at most `slice` instructions; the instructions it used.
     fn run_thread(
         &mut self,
         i: usize,
@@ -858,18 +1078,20 @@ impl Runtime {
         sample: &Sample,
         regs: &mut RegisterFile,
         cell: &mut VirtualCell,
-    ) -> Result<(), RuntimeError> {
+        slice: u32,
+    ) -> Result<u32, RuntimeError> {
         let mut t = std::mem::take(&mut self.threads[i]);
-        let result = self.execute(i, &mut t, program, sample, regs, cell);
+        let mut used = 0;
+        let result = self.execute(i, &mut t, program, sample, regs, cell, slice, &mut used);
         let done = t.wait == Wait::Done;
         self.threads[i] = t;
         if done {
             self.end_thread(i, false, cell);
         }
-        result
+        result.map(|()| used)
     }
 
-    #[allow(clippy::too_many_lines)]
+    #[allow(clippy::too_many_lines, clippy::too_many_arguments)]
     fn execute(
         &mut self,
         me: usize,
@@ -878,11 +1100,11 @@ impl Runtime {
         sample: &Sample,
         regs: &mut RegisterFile,
         cell: &mut VirtualCell,
+        slice: u32,
+        used: &mut u32,
     ) -> Result<(), RuntimeError> {
-        let mut budget = TICK_BUDGET;
         loop {
-            budget -= 1;
-            if budget == 0 {
+            if *used >= slice {
                 // Its time slice is used up: on in the next frame.
                 t.wait = Wait::Tick;
                 return Ok(());
@@ -900,22 +1122,30 @@ impl Runtime {
                 return Ok(());
             };
             frame.pc += 1;
+            *used += 1;
             let err = |text: String| RuntimeError {
                 line: pos.line,
                 column: pos.column,
                 text,
             };
+            if t.stack.len() > MAX_STACK {
+                return Err(err(format!(
+                    "runtime error: the thread's stack holds more than {MAX_STACK} values"
+                )));
+            }
+            let meter = &self.meter;
             let stack = &mut t.stack;
             match op {
-                Op::Const(k) => stack.push(program.consts[k as usize]),
+                Op::Const(k) => stack.push(program.consts[k as usize].clone()),
                 Op::LoadLocal(s) => {
-                    let v = stack[base + usize::from(s)];
+                    let v = stack[base + usize::from(s)].clone();
                     if v == Value::None {
                         return Err(err(format!(
                             "runtime error: variable `{}` is read before it is assigned",
                             func.locals[usize::from(s)]
                         )));
                     }
+                    *used += v.cost() - 1;
                     stack.push(v);
                 }
                 Op::StoreLocal(s) => {
@@ -923,42 +1153,38 @@ impl Runtime {
                     stack[base + usize::from(s)] = v;
                 }
                 Op::LoadGlobal(g) => {
-                    let v = self.globals[usize::from(g)];
+                    let v = self.globals[g as usize].clone();
                     if v == Value::None {
                         return Err(err(format!(
                             "runtime error: global variable `{}` is read before it is assigned",
-                            program.globals[usize::from(g)]
+                            program.globals[g as usize]
                         )));
                     }
                     stack.push(v);
                 }
-                Op::StoreGlobal(g) => self.globals[usize::from(g)] = pop(stack),
+                Op::StoreGlobal(g) => self.globals[g as usize] = pop(stack),
+                Op::StoreIndexLocal(s, n) => {
+                    let v = pop(stack);
+                    let first = stack.len() - usize::from(n);
+                    let indices: Vec<Value> = stack.drain(first..).collect();
+                    let slot = &mut stack[base + usize::from(s)];
+                    *used += slot.cost();
+                    value::set_index(slot, &indices, v, meter).map_err(err)?;
+                }
+                Op::StoreIndexGlobal(g, n) => {
+                    let v = pop(stack);
+                    let first = stack.len() - usize::from(n);
+                    let indices: Vec<Value> = stack.drain(first..).collect();
+                    let slot = &mut self.globals[g as usize];
+                    *used += slot.cost();
+                    value::set_index(slot, &indices, v, meter).map_err(err)?;
+                }
                 Op::MakeList(n) => {
-                    let n = usize::from(n);
-                    let mut list = List {
-                        len: n as u8,
-                        ints: 0,
-                        items: [0.0; MAX_LIST],
-                    };
-                    let first = stack.len() - n;
-                    for (k, v) in stack[first..].iter().enumerate() {
-                        match v {
-                            Value::Int(x) => {
-                                list.items[k] = *x as f64;
-                                list.ints |= 1 << k;
-                            }
-                            Value::Float(x) => list.items[k] = *x,
-                            other => {
-                                return Err(err(format!(
-                                    "type error: a list element is a {} (the virtual \
-                                     controller's lists hold numbers)",
-                                    other.type_name()
-                                )));
-                            }
-                        }
-                    }
-                    stack.truncate(first);
-                    stack.push(Value::List(list));
+                    let first = stack.len() - n as usize;
+                    let items: Vec<Value> = stack.drain(first..).collect();
+                    *used += n / 8;
+                    let list = Value::list(items, meter).map_err(err)?;
+                    stack.push(list);
                 }
                 Op::MakePose => {
                     let first = stack.len() - 6;
@@ -977,61 +1203,12 @@ impl Runtime {
                 Op::Index => {
                     let index = pop(stack);
                     let of = pop(stack);
-                    let Value::Int(k) = index else {
-                        return Err(err(format!(
-                            "type error: an index is a {}, not an int",
-                            index.type_name()
-                        )));
-                    };
-                    let (len, item) = match of {
-                        Value::List(l) => (
-                            usize::from(l.len),
-                            usize::try_from(k)
-                                .ok()
-                                .filter(|k| *k < usize::from(l.len))
-                                .map(|k| {
-                                    if l.ints & (1 << k) != 0 {
-                                        Value::Int(l.items[k] as i64)
-                                    } else {
-                                        Value::Float(l.items[k])
-                                    }
-                                }),
-                        ),
-                        Value::Pose(p) => (
-                            6,
-                            usize::try_from(k)
-                                .ok()
-                                .and_then(|k| p.get(k))
-                                .map(|x| Value::Float(*x)),
-                        ),
-                        other => {
-                            return Err(err(format!(
-                                "type error: a {} cannot be indexed",
-                                other.type_name()
-                            )));
-                        }
-                    };
-                    let item = item.ok_or_else(|| {
-                        err(format!(
-                            "runtime error: index {k} out of range (0 to {})",
-                            len as i64 - 1
-                        ))
-                    })?;
-                    stack.push(item);
+                    stack.push(value::index(&of, &index).map_err(err)?);
                 }
                 Op::Neg => {
-                    let v = match pop(stack) {
-                        Value::Int(x) => Value::Int(-x),
-                        Value::Float(x) => Value::Float(-x),
-                        Value::Pose(p) => Value::Pose(p.map(|x| -x)),
-                        other => {
-                            return Err(err(format!(
-                                "type error: cannot negate a {}",
-                                other.type_name()
-                            )));
-                        }
-                    };
-                    stack.push(v);
+                    let v = pop(stack);
+                    *used += v.cost() - 1;
+                    stack.push(value::negate(&v, meter).map_err(err)?);
                 }
                 Op::Not => match pop(stack) {
                     Value::Bool(b) => stack.push(Value::Bool(!b)),
@@ -1045,7 +1222,8 @@ impl Runtime {
                 Op::Bin(op) => {
                     let b = pop(stack);
                     let a = pop(stack);
-                    stack.push(binary(op, a, b).map_err(err)?);
+                    *used += a.cost().max(b.cost()) - 1;
+                    stack.push(value::binary(op, &a, &b, meter).map_err(err)?);
                 }
                 Op::Jump(to) => {
                     if let Some(f) = t.frames.last_mut() {
@@ -1098,23 +1276,32 @@ impl Runtime {
                 Op::Pop => {
                     pop(stack);
                 }
+                Op::Halt => {
+                    self.halted = true;
+                    t.wait = Wait::Done;
+                    return Ok(());
+                }
                 Op::Builtin(b) => {
                     let n = builtins::params(b).len();
                     let first = stack.len() - n;
-                    let mut args = [Value::None; builtins::MAX_ARGS];
-                    args[..n].copy_from_slice(&stack[first..]);
-                    stack.truncate(first);
+                    let args: Vec<Value> = stack.drain(first..).collect();
+                    *used += args.iter().map(Value::cost).sum::<u32>();
                     let mut cx = Ctx {
                         regs: &mut *regs,
                         cell: &mut *cell,
                         sample,
                         robot: &mut self.robot,
                         thread: me,
-                        strings: &program.strings,
+                        meter,
                     };
-                    match builtins::call(b, &args[..n], &mut cx).map_err(err)? {
+                    match builtins::call(b, &args, &mut cx).map_err(err)? {
                         Outcome::Value(v) => t.stack.push(v),
                         Outcome::Block(v, wait) => {
+                            if program.secondary {
+                                // A secondary program cannot wait (UR script manual,
+                                // "Secondary Program Limitations").
+                                return Err(err(TOO_MUCH_BEHIND.into()));
+                            }
                             t.stack.push(v);
                             t.wait = wait;
                             return Ok(());
@@ -1138,9 +1325,13 @@ impl Runtime {
                         if target.generation == generation && target.wait != Wait::Done {
                             target.wait = Wait::Done;
                             target.frames.clear();
+                            target.stack.clear();
                             self.end_thread(slot, true, cell);
                         }
                     }
+                    // `kill` of a handle variable still at its initial 0 (URCL kills
+                    // `thread_trajectory` before it ever ran) does nothing.
+                    Value::Int(0) => {}
                     other => {
                         return Err(err(format!(
                             "type error: `kill` of a {}, not a thread",
@@ -1156,6 +1347,7 @@ impl Runtime {
                         t.wait = Wait::Join { slot, generation };
                         return Ok(());
                     }
+                    Value::Int(0) => {}
                     other => {
                         return Err(err(format!(
                             "type error: `join` of a {}, not a thread",
@@ -1180,84 +1372,4 @@ impl Runtime {
 
 fn pop(stack: &mut Vec<Value>) -> Value {
     stack.pop().unwrap_or(Value::None)
-}
-
-/// A binary operation; the error text when the types do not allow it.
-fn binary(op: BinOp, a: Value, b: Value) -> Result<Value, String> {
-    use BinOp as B;
-    let mismatch = || {
-        format!(
-            "type error: {} {} {}",
-            a.type_name(),
-            match op {
-                B::Add => "+",
-                B::Sub => "-",
-                B::Mul => "*",
-                B::Div => "/",
-                B::Mod => "%",
-                B::Eq => "==",
-                B::Ne => "!=",
-                B::Lt => "<",
-                B::Le => "<=",
-                B::Gt => ">",
-                B::Ge => ">=",
-                B::And => "and",
-                B::Or => "or",
-            },
-            b.type_name()
-        )
-    };
-    Ok(match (op, a, b) {
-        (B::And, Value::Bool(x), Value::Bool(y)) => Value::Bool(x && y),
-        (B::Or, Value::Bool(x), Value::Bool(y)) => Value::Bool(x || y),
-        (B::And | B::Or, _, _) => return Err(mismatch()),
-        (B::Add, Value::Int(x), Value::Int(y)) => Value::Int(x.wrapping_add(y)),
-        (B::Sub, Value::Int(x), Value::Int(y)) => Value::Int(x.wrapping_sub(y)),
-        (B::Mul, Value::Int(x), Value::Int(y)) => Value::Int(x.wrapping_mul(y)),
-        (B::Mod, Value::Int(x), Value::Int(y)) => {
-            if y == 0 {
-                return Err("runtime error: modulo by zero".into());
-            }
-            Value::Int(x.rem_euclid(y))
-        }
-        (B::Eq | B::Ne, Value::Bool(x), Value::Bool(y)) => Value::Bool((x == y) == (op == B::Eq)),
-        (B::Eq | B::Ne, Value::Str(x), Value::Str(y)) => Value::Bool((x == y) == (op == B::Eq)),
-        (B::Eq | B::Ne, Value::Pose(x), Value::Pose(y)) => Value::Bool((x == y) == (op == B::Eq)),
-        // A thread handle compares with another and with the int a program initialised its
-        // variable with (`if thrd == 0:`, as SDU's ur_rtde control script does).
-        (B::Eq | B::Ne, Value::Thread { .. }, Value::Thread { .. } | Value::Int(_))
-        | (B::Eq | B::Ne, Value::Int(_), Value::Thread { .. }) => {
-            Value::Bool((a == b) == (op == B::Eq))
-        }
-        (B::Eq | B::Ne, Value::List(x), Value::List(y)) => {
-            let same =
-                x.len == y.len && x.items[..usize::from(x.len)] == y.items[..usize::from(y.len)];
-            Value::Bool(same == (op == B::Eq))
-        }
-        _ => {
-            let (Some(x), Some(y)) = (a.number(), b.number()) else {
-                return Err(mismatch());
-            };
-            match op {
-                B::Add => Value::Float(x + y),
-                B::Sub => Value::Float(x - y),
-                B::Mul => Value::Float(x * y),
-                // Int / int is a float here too (tcfcal's script divides only floats).
-                B::Div => {
-                    if y == 0.0 {
-                        return Err("runtime error: division by zero".into());
-                    }
-                    Value::Float(x / y)
-                }
-                B::Mod => Value::Float(x.rem_euclid(y)),
-                B::Eq => Value::Bool(x == y),
-                B::Ne => Value::Bool(x != y),
-                B::Lt => Value::Bool(x < y),
-                B::Le => Value::Bool(x <= y),
-                B::Gt => Value::Bool(x > y),
-                B::Ge => Value::Bool(x >= y),
-                B::And | B::Or => return Err(mismatch()),
-            }
-        }
-    })
 }

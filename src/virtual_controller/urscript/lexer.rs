@@ -1,7 +1,11 @@
 //! The URScript lexer: the program text as tokens with their line and column.
 //!
 //! URScript is line oriented: a statement ends at the end of its line, except inside
-//! brackets, where lines continue. `#` starts a comment to the end of the line.
+//! brackets and after a token that needs something after it (an operator, `=`, `,`), where
+//! the statement goes on on the next line: ur_rtde 1.6.5 sends
+//! `global reg_offset_float = # float register offset` with the value on the next line, and
+//! URCL's `external_control.urscript` continues conditions after a trailing `or`. `#` starts
+//! a comment to the end of the line.
 
 use super::CompileError;
 
@@ -27,10 +31,14 @@ pub enum Tok {
     Else,
     End,
     Return,
+    Break,
+    Continue,
+    Halt,
     True,
     False,
     And,
     Or,
+    Xor,
     Not,
     /// Punctuation and operators.
     LParen,
@@ -79,13 +87,43 @@ fn keyword(word: &str) -> Option<Tok> {
         "else" => Tok::Else,
         "end" => Tok::End,
         "return" => Tok::Return,
+        "break" => Tok::Break,
+        "continue" => Tok::Continue,
+        "halt" => Tok::Halt,
         "True" => Tok::True,
         "False" => Tok::False,
         "and" => Tok::And,
         "or" => Tok::Or,
+        "xor" => Tok::Xor,
         "not" => Tok::Not,
         _ => return None,
     })
+}
+
+/// Whether a line ending in `tok` goes on on the next line: nothing yet, a line already
+/// ended, or a token that needs an operand or item after it.
+fn continues(tok: &Tok) -> bool {
+    matches!(
+        tok,
+        Tok::Newline
+            | Tok::Assign
+            | Tok::Comma
+            | Tok::Plus
+            | Tok::Minus
+            | Tok::Star
+            | Tok::Slash
+            | Tok::Percent
+            | Tok::Eq
+            | Tok::Ne
+            | Tok::Lt
+            | Tok::Le
+            | Tok::Gt
+            | Tok::Ge
+            | Tok::And
+            | Tok::Or
+            | Tok::Xor
+            | Tok::Not
+    )
 }
 
 /// The tokens of `text`, ending with a `Newline`.
@@ -94,7 +132,7 @@ pub fn lex(text: &str) -> Result<Vec<Token>, CompileError> {
     let chars: Vec<char> = text.chars().collect();
     let (mut i, mut line, mut column) = (0usize, 1u32, 1u32);
     let mut depth = 0u32;
-    let err = |line, column, text: String| CompileError { line, column, text };
+    let err = CompileError::syntax;
     while i < chars.len() {
         let c = chars[i];
         let (l0, c0) = (line, column);
@@ -107,15 +145,7 @@ pub fn lex(text: &str) -> Result<Vec<Token>, CompileError> {
         };
         match c {
             '\n' => {
-                if depth == 0
-                    && !matches!(
-                        out.last(),
-                        None | Some(Token {
-                            tok: Tok::Newline,
-                            ..
-                        })
-                    )
-                {
+                if depth == 0 && out.last().is_some_and(|t: &Token| !continues(&t.tok)) {
                     push(Tok::Newline, &mut out);
                 }
                 i += 1;

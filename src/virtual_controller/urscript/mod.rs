@@ -6,24 +6,80 @@
 //! What a real controller refuses, this one refuses the same way: a text that is no program,
 //! unbalanced blocks, an unknown function, a wrong number of arguments or an undefined
 //! variable do not start ([`CompileError`]); a type error or a failed built-in while running
-//! stops the program ([`RuntimeError`]). Both carry the line and column the controller reports.
+//! stops the program ([`RuntimeError`]). Both carry the line and column the controller reports,
+//! and a compile error the text a real controller sends in its runtime-exception message
+//! ([`CompileError::report`]).
+//!
+//! How a text that arrives on the primary, secondary or real-time port is split into programs,
+//! single-line programs and controller commands: [`intake`].
 
+mod arm;
 mod builtins;
+pub mod intake;
 mod interp;
 mod lexer;
 mod motion;
 mod parser;
+mod value;
 
 use std::fmt;
 
-pub use interp::{Compiled, Runtime, TickOutcome};
+pub use interp::{Compiled, Limits, Runtime, TOO_MUCH_BEHIND, TickOutcome};
+
+/// What kind of compile error, for the text a real controller reports.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum CompileErrorKind {
+    /// A text the grammar refuses: URControl reports `syntax_error_on_line:<line>:<the line>:`.
+    Syntax,
+    /// A name that is no variable, function or built-in: URControl reports
+    /// `compile_error_name_not_found:<name>:` (UR's Client Library, `test_primary_client.cpp`,
+    /// `test_program_execution_reports_exception`: line 2, column 3 for an unknown call).
+    NameNotFound(String),
+    /// Anything else the checks refuse (argument counts, scoping): reported as a type error,
+    /// as URControl words a wrong argument count ("Type error: str_sub takes exact...", a
+    /// secondary program's exception quoted in public client code).
+    Type,
+}
 
 /// Why a program does not start.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct CompileError {
     pub line: u32,
     pub column: u32,
+    /// What is wrong, for a person.
     pub text: String,
+    pub kind: CompileErrorKind,
+}
+
+impl CompileError {
+    pub fn syntax(line: u32, column: u32, text: String) -> Self {
+        CompileError {
+            line,
+            column,
+            text,
+            kind: CompileErrorKind::Syntax,
+        }
+    }
+
+    /// The text a real controller puts in its runtime-exception robot message for this error
+    /// in `source` (the program as sent).
+    pub fn report(&self, source: &str) -> String {
+        match &self.kind {
+            CompileErrorKind::Syntax => {
+                let line = source
+                    .lines()
+                    .nth(self.line.saturating_sub(1) as usize)
+                    .unwrap_or("");
+                // A robot message is bounded: the line is quoted up to 200 characters.
+                let quoted: String = line.chars().take(200).collect();
+                format!("syntax_error_on_line:{}:{quoted}:", self.line)
+            }
+            CompileErrorKind::NameNotFound(name) => {
+                format!("compile_error_name_not_found:{name}:")
+            }
+            CompileErrorKind::Type => format!("Type error: {}", self.text),
+        }
+    }
 }
 
 impl fmt::Display for CompileError {
@@ -61,6 +117,9 @@ pub fn compile(text: &str) -> Result<Compiled, CompileError> {
     interp::compile(&program)
 }
 
+/// Why a value could not be made or a built-in could not run (the runtime error's text).
+pub type Fault = String;
+
 /// The RTDE watchdog a program set with `rtde_set_watchdog`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Watchdog {
@@ -72,7 +131,9 @@ pub struct Watchdog {
 }
 
 /// What the controller does when a watched input falls silent (UR script manual,
-/// `rtde_set_watchdog`: "ignore", "pause" (the default) or "stop" the program).
+/// `rtde_set_watchdog`: "ignore", "pause" (the default) or "stop" the program; the manual
+/// writes the actions in capitals, `"PAUSE"`, and clients send either: the case is not
+/// significant).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum WatchdogAction {
     Ignore,

@@ -1,11 +1,20 @@
 //! The URScript parser: tokens to the syntax tree of one program (`def name():` ... `end`).
 //!
-//! The grammar is the part of URScript that programs like tcfcal's control script use:
-//! nested `def` functions and `thread`s, `global`/`local` assignments, `if`/`elif`/`else`,
-//! `while`, `return`, `run`/`kill`/`join`, `enter_critical`/`exit_critical`, and expressions
+//! The grammar is the part of URScript that real clients' programs use (tcfcal's control
+//! script, SDU ur_rtde's `rtde_control.script`, URCL's `external_control.urscript`,
+//! python-urx's one-line programs): nested `def` functions with default parameters
+//! (`def f(a, b=False):`) and `thread`s, `global`/`local` assignments, assignments to list
+//! and pose elements (`q[i] = v`), `if`/`elif`/`else`, `while`, `break`, `continue`,
+//! `return`, `halt`, `run`/`kill`/`join`, `enter_critical`/`exit_critical`, and expressions
 //! of numbers, booleans, strings, lists, pose literals `p[...]`, indexing, arithmetic,
-//! comparison, `and`/`or`/`not` and calls with keyword arguments. What it does not know is a
-//! syntax error, as it would be on a controller that did not know it.
+//! comparison, `and`/`or`/`xor`/`not` and calls with keyword arguments. `p[i]` with one item
+//! is the element `i` of a variable `p` (ur_rtde's `scale_pose(p, factor)` does
+//! `p[0] = p[0] * factor`); a pose literal has six. What it does not know is a syntax error,
+//! as it would be on a controller that did not know it.
+//!
+//! Every syntax tree is bounded in depth ([`MAX_DEPTH`] for nested brackets and blocks,
+//! [`MAX_TREE_DEPTH`] for the tree itself, however long a chain like `1+1+...+1` or
+//! `x[0][0]...` is), so that compiling and dropping it stays within a small stack.
 
 use super::CompileError;
 use super::lexer::{Tok, Token};
@@ -23,6 +32,8 @@ pub struct Program {
     pub name: String,
     pub body: Vec<Stmt>,
     pub pos: Pos,
+    /// A `sec` program (runs beside the main program, within one tick).
+    pub secondary: bool,
 }
 
 /// How an assignment binds its name (UR script manual, "Scoping rules").
@@ -38,7 +49,7 @@ pub enum Scope {
 pub enum Stmt {
     Def {
         name: String,
-        params: Vec<String>,
+        params: Vec<Param>,
         body: Vec<Stmt>,
         pos: Pos,
     },
@@ -50,6 +61,13 @@ pub enum Stmt {
     Assign {
         scope: Scope,
         name: String,
+        value: Expr,
+        pos: Pos,
+    },
+    /// `name[i][j]... = value`.
+    AssignIndex {
+        name: String,
+        indices: Vec<Expr>,
         value: Expr,
         pos: Pos,
     },
@@ -66,10 +84,21 @@ pub enum Stmt {
         value: Option<Expr>,
         pos: Pos,
     },
+    Break(Pos),
+    Continue(Pos),
+    /// `halt`: the program ends here (UR script manual, "Special keywords").
+    Halt(Pos),
     Kill(Expr),
     Join(Expr),
     /// `enter_critical` (true) or `exit_critical` (false).
     Critical(bool, Pos),
+}
+
+/// A function's parameter and its default value (a constant), if it has one.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Param {
+    pub name: String,
+    pub default: Option<Expr>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -93,12 +122,35 @@ pub enum BinOp {
     Ge,
     And,
     Or,
+    Xor,
 }
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct Expr {
     pub kind: ExprKind,
     pub pos: Pos,
+    /// The depth of this expression's tree (1 for a leaf).
+    pub depth: u32,
+}
+
+impl Expr {
+    fn new(kind: ExprKind, pos: Pos) -> Self {
+        let depth = 1 + match &kind {
+            ExprKind::List(items) | ExprKind::Pose(items) => {
+                items.iter().map(|e| e.depth).max().unwrap_or(0)
+            }
+            ExprKind::Index(a, b) | ExprKind::Binary(_, a, b) => a.depth.max(b.depth),
+            ExprKind::Unary(_, a) => a.depth,
+            ExprKind::Call { args, kwargs, .. } => args
+                .iter()
+                .chain(kwargs.iter().map(|(_, e)| e))
+                .map(|e| e.depth)
+                .max()
+                .unwrap_or(0),
+            _ => 0,
+        };
+        Expr { kind, pos, depth }
+    }
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -121,8 +173,12 @@ pub enum ExprKind {
     Run(String),
 }
 
-/// How deep expressions and blocks may nest: any sent text parses in bounded stack.
-const MAX_DEPTH: u32 = 64;
+/// How deep brackets and blocks may nest: any sent text parses in bounded stack.
+pub const MAX_DEPTH: u32 = 64;
+
+/// How deep an expression's tree may be (a chain `a + b + ...` of n operators is n deep):
+/// the compiler walks it recursively, and so does dropping it.
+pub const MAX_TREE_DEPTH: u32 = 256;
 
 struct Parser<'a> {
     toks: &'a [Token],
@@ -160,11 +216,7 @@ impl<'a> Parser<'a> {
 
     fn error(&self, text: String) -> CompileError {
         let pos = self.pos();
-        CompileError {
-            line: pos.line,
-            column: pos.column,
-            text: format!("syntax error: {text}"),
-        }
+        CompileError::syntax(pos.line, pos.column, format!("syntax error: {text}"))
     }
 
     fn bump(&mut self) -> Option<&'a Tok> {
@@ -200,11 +252,31 @@ impl<'a> Parser<'a> {
         }
     }
 
+    /// The end of a statement: the end of its line, or a statement that begins with a
+    /// keyword on the same line (ur_rtde 1.6.5 sends `global reg_offset_float = # ...` with
+    /// the value on the next line, followed there by `global reg_offset_int = ...`).
     fn end_of_line(&mut self) -> Result<(), CompileError> {
-        if self.peek().is_none() {
-            return Ok(());
+        match self.peek() {
+            None => Ok(()),
+            Some(
+                Tok::Global
+                | Tok::Local
+                | Tok::Def
+                | Tok::Thread
+                | Tok::If
+                | Tok::While
+                | Tok::Return
+                | Tok::Break
+                | Tok::Continue
+                | Tok::Halt
+                | Tok::Kill
+                | Tok::Join
+                | Tok::End
+                | Tok::Elif
+                | Tok::Else,
+            ) => Ok(()),
+            _ => self.expect(&Tok::Newline, "the end of the line"),
         }
-        self.expect(&Tok::Newline, "the end of the line")
     }
 
     /// Statements up to (not including) `end`, `elif` or `else`; `opened` names the block for
@@ -230,14 +302,14 @@ impl<'a> Parser<'a> {
         loop {
             match self.peek() {
                 None => {
-                    return Err(CompileError {
-                        line: at.line,
-                        column: at.column,
-                        text: format!(
+                    return Err(CompileError::syntax(
+                        at.line,
+                        at.column,
+                        format!(
                             "syntax error: the {opened} in line {} has no `end`",
                             at.line
                         ),
-                    });
+                    ));
                 }
                 Some(Tok::End | Tok::Elif | Tok::Else) => return Ok(body),
                 Some(Tok::Newline) => {
@@ -253,13 +325,30 @@ impl<'a> Parser<'a> {
         self.end_of_line()
     }
 
-    fn function(&mut self, pos: Pos) -> Result<(String, Vec<String>, Vec<Stmt>), CompileError> {
+    fn function(&mut self, pos: Pos) -> Result<(String, Vec<Param>, Vec<Stmt>), CompileError> {
         let name = self.ident("a function name")?;
         self.expect(&Tok::LParen, "`(`")?;
-        let mut params = Vec::new();
+        let mut params: Vec<Param> = Vec::new();
         if !self.eat(&Tok::RParen) {
             loop {
-                params.push(self.ident("a parameter name")?);
+                let pname = self.ident("a parameter name")?;
+                let default = if self.eat(&Tok::Assign) {
+                    Some(self.expr()?)
+                } else {
+                    if params.iter().any(|p| p.default.is_some()) {
+                        return Err(self.error(format!(
+                            "parameter `{pname}` without a default after one with a default"
+                        )));
+                    }
+                    None
+                };
+                if params.iter().any(|p| p.name == pname) {
+                    return Err(self.error(format!("parameter `{pname}` given twice")));
+                }
+                params.push(Param {
+                    name: pname,
+                    default,
+                });
                 if self.eat(&Tok::RParen) {
                     break;
                 }
@@ -290,11 +379,11 @@ impl<'a> Parser<'a> {
                 self.at += 1;
                 let (name, params, body) = self.function(pos)?;
                 if !params.is_empty() {
-                    return Err(CompileError {
-                        line: pos.line,
-                        column: pos.column,
-                        text: format!("syntax error: thread {name} takes no parameters"),
-                    });
+                    return Err(CompileError::syntax(
+                        pos.line,
+                        pos.column,
+                        format!("syntax error: thread {name} takes no parameters"),
+                    ));
                 }
                 Ok(Stmt::Thread { name, body, pos })
             }
@@ -365,6 +454,15 @@ impl<'a> Parser<'a> {
                 self.end_of_line()?;
                 Ok(Stmt::Return { value, pos })
             }
+            Some(Tok::Break | Tok::Continue | Tok::Halt) => {
+                let stmt = match self.bump() {
+                    Some(Tok::Break) => Stmt::Break(pos),
+                    Some(Tok::Continue) => Stmt::Continue(pos),
+                    _ => Stmt::Halt(pos),
+                };
+                self.end_of_line()?;
+                Ok(stmt)
+            }
             Some(Tok::Kill | Tok::Join) => {
                 let kill = self.bump() == Some(&Tok::Kill);
                 let e = self.expr()?;
@@ -393,6 +491,35 @@ impl<'a> Parser<'a> {
             Some(Tok::End) => Err(self.error("`end` without a block to close".into())),
             _ => {
                 let e = self.expr()?;
+                if self.peek() == Some(&Tok::Assign) {
+                    // `x[i][j] = v`: the target is a variable's element.
+                    let mut indices = Vec::new();
+                    let mut target = e;
+                    let name = loop {
+                        match target.kind {
+                            ExprKind::Index(of, index) => {
+                                indices.push(*index);
+                                target = *of;
+                            }
+                            ExprKind::Var(name) => break name,
+                            _ => {
+                                return Err(
+                                    self.error("cannot assign to this (not a variable)".into())
+                                );
+                            }
+                        }
+                    };
+                    indices.reverse();
+                    self.at += 1;
+                    let value = self.expr()?;
+                    self.end_of_line()?;
+                    return Ok(Stmt::AssignIndex {
+                        name,
+                        indices,
+                        value,
+                        pos,
+                    });
+                }
                 self.end_of_line()?;
                 Ok(Stmt::Expr(e))
             }
@@ -406,8 +533,20 @@ impl<'a> Parser<'a> {
         e
     }
 
-    /// Binary operators by precedence level: 0 `or`, 1 `and`, 2 `not` (unary), 3 comparison,
-    /// 4 `+ -`, 5 `* / %`.
+    /// `e`, unless its tree is deeper than [`MAX_TREE_DEPTH`].
+    fn bounded(&self, e: Expr) -> Result<Expr, CompileError> {
+        if e.depth > MAX_TREE_DEPTH {
+            return Err(CompileError::syntax(
+                e.pos.line,
+                e.pos.column,
+                format!("syntax error: an expression more than {MAX_TREE_DEPTH} operations deep"),
+            ));
+        }
+        Ok(e)
+    }
+
+    /// Binary operators by precedence level: 0 `or` `xor`, 1 `and`, 2 `not` (unary),
+    /// 3 comparison, 4 `+ -`, 5 `* / %`.
     fn binary(&mut self, level: u8) -> Result<Expr, CompileError> {
         if level == 2 {
             let pos = self.pos();
@@ -416,10 +555,7 @@ impl<'a> Parser<'a> {
                 let e = self.binary(2);
                 self.depth -= 1;
                 let e = e?;
-                return Ok(Expr {
-                    kind: ExprKind::Unary(UnOp::Not, Box::new(e)),
-                    pos,
-                });
+                return self.bounded(Expr::new(ExprKind::Unary(UnOp::Not, Box::new(e)), pos));
             }
             return self.binary(3);
         }
@@ -431,6 +567,7 @@ impl<'a> Parser<'a> {
             let pos = self.pos();
             let op = match (level, self.peek()) {
                 (0, Some(Tok::Or)) => BinOp::Or,
+                (0, Some(Tok::Xor)) => BinOp::Xor,
                 (1, Some(Tok::And)) => BinOp::And,
                 (3, Some(Tok::Eq)) => BinOp::Eq,
                 (3, Some(Tok::Ne)) => BinOp::Ne,
@@ -447,10 +584,10 @@ impl<'a> Parser<'a> {
             };
             self.at += 1;
             let right = self.binary(level + 1)?;
-            left = Expr {
-                kind: ExprKind::Binary(op, Box::new(left), Box::new(right)),
+            left = self.bounded(Expr::new(
+                ExprKind::Binary(op, Box::new(left), Box::new(right)),
                 pos,
-            };
+            ))?;
         }
     }
 
@@ -461,10 +598,7 @@ impl<'a> Parser<'a> {
             let e = self.unary();
             self.depth -= 1;
             let e = e?;
-            return Ok(Expr {
-                kind: ExprKind::Unary(UnOp::Neg, Box::new(e)),
-                pos,
-            });
+            return self.bounded(Expr::new(ExprKind::Unary(UnOp::Neg, Box::new(e)), pos));
         }
         if self.eat(&Tok::Plus) {
             self.enter()?;
@@ -478,10 +612,10 @@ impl<'a> Parser<'a> {
             self.at += 1;
             let index = self.expr()?;
             self.expect(&Tok::RBracket, "`]`")?;
-            e = Expr {
-                kind: ExprKind::Index(Box::new(e), Box::new(index)),
+            e = self.bounded(Expr::new(
+                ExprKind::Index(Box::new(e), Box::new(index)),
                 pos,
-            };
+            ))?;
         }
         Ok(e)
     }
@@ -522,7 +656,15 @@ impl<'a> Parser<'a> {
             }
             Some(Tok::Ident(name)) if name == "p" && self.peek() == Some(&Tok::LBracket) => {
                 self.at += 1;
-                ExprKind::Pose(self.items(&Tok::RBracket)?)
+                let mut items = self.items(&Tok::RBracket)?;
+                if items.len() == 1 {
+                    // `p[i]`: the element i of a variable named p, not a pose.
+                    let index = items.remove(0);
+                    let var = Expr::new(ExprKind::Var("p".into()), pos);
+                    ExprKind::Index(Box::new(var), Box::new(index))
+                } else {
+                    ExprKind::Pose(items)
+                }
             }
             Some(Tok::Ident(name)) if self.peek() == Some(&Tok::LParen) => {
                 self.at += 1;
@@ -560,7 +702,7 @@ impl<'a> Parser<'a> {
                 return Err(self.error(format!("unexpected {}", describe(other))));
             }
         };
-        Ok(Expr { kind, pos })
+        self.bounded(Expr::new(kind, pos))
     }
 }
 
@@ -574,16 +716,17 @@ pub fn parse(tokens: &[Token]) -> Result<Program, CompileError> {
     };
     while p.eat(&Tok::Newline) {}
     let pos = p.pos();
+    let secondary = p.peek() == Some(&Tok::Sec);
     if !(p.eat(&Tok::Def) || p.eat(&Tok::Sec)) || pos.column != 1 {
         return Err(p.error("the program does not start with `def` or `sec`".into()));
     }
     let (name, params, body) = p.function(pos)?;
     if !params.is_empty() {
-        return Err(CompileError {
-            line: pos.line,
-            column: pos.column,
-            text: format!("syntax error: the program {name} takes no parameters"),
-        });
+        return Err(CompileError::syntax(
+            pos.line,
+            pos.column,
+            format!("syntax error: the program {name} takes no parameters"),
+        ));
     }
     while p.eat(&Tok::Newline) {}
     if p.peek().is_some() {
@@ -592,5 +735,10 @@ pub fn parse(tokens: &[Token]) -> Result<Program, CompileError> {
             describe(p.peek())
         )));
     }
-    Ok(Program { name, body, pos })
+    Ok(Program {
+        name,
+        body,
+        pos,
+        secondary,
+    })
 }
