@@ -530,7 +530,14 @@ fn serve_secondary(mut stream: TcpStream, shared: &Arc<Shared>, primary: bool) {
     let mut open = true;
     let mut started: Option<Instant> = None;
     while open && !shared.stopping() {
+        let before = buf.len();
         open = matches!(read_some(&mut stream, &mut buf), Ok(true));
+        // A long program arrives in many reads: it is looked at again only when an `end` in
+        // the first column may have come (or the client left), not on every read.
+        let arrived_end = buf[before.saturating_sub(4)..]
+            .windows(4)
+            .any(|w| w == b"\nend");
+        let in_program = buf.starts_with(b"def ") || buf.starts_with(b"sec ");
         for message in inbox.try_iter() {
             if stream.write_all(&message).is_err() {
                 return;
@@ -572,6 +579,9 @@ fn serve_secondary(mut stream: TcpStream, shared: &Arc<Shared>, primary: bool) {
             st.log.push(message.clone());
             super::broadcast(&mut st, &RobotMessage::Text(message));
             return;
+        }
+        if in_program && !arrived_end && open {
+            continue;
         }
         let text = String::from_utf8_lossy(&buf).into_owned();
         let (pieces, used) = intake::take(&text, !open);

@@ -189,22 +189,24 @@ fn send_script(c: &VirtualController, text: &str) -> Vec<String> {
         if let Ok(n) = primary.read(&mut chunk) {
             got.extend_from_slice(&chunk[..n]);
             let texts = robot_message_texts(&got);
-            if !texts.is_empty() {
-                return texts;
+            if texts.iter().any(|t| t.starts_with("script error")) {
+                return texts
+                    .into_iter()
+                    .filter(|t| t.starts_with("script error"))
+                    .collect();
             }
         }
     }
     Vec::new()
 }
 
-/// Sends `text`, which must be refused before it runs: one robot message naming `line` and
-/// saying `what`.
+/// Sends `text`, which must be refused before it runs: one runtime-exception message naming
+/// `line` and saying `what` in URControl's words.
 fn assert_refused(c: &VirtualController, text: &str, line: u32, what: &str) {
     let texts = send_script(c, text);
     assert_eq!(texts.len(), 1, "{texts:?}");
     assert!(texts[0].contains(&format!("line {line},")), "{}", texts[0]);
     assert!(texts[0].contains(what), "{}", texts[0]);
-    assert!(texts[0].contains("not run"), "{}", texts[0]);
     assert!(!c.program_running());
 }
 
@@ -215,13 +217,13 @@ fn a_program_with_unbalanced_blocks_does_not_start() {
         &c,
         "def f():\n  while True:\n    sync()\nend\n",
         1,
-        "has no `end`",
+        "syntax_error_on_line:1:def f():",
     );
     assert_refused(
         &c,
         "def f():\n  sync()\n  end\nend\n",
         4,
-        "after the end of the program",
+        "syntax_error_on_line:4:end:",
     );
 }
 
@@ -230,9 +232,9 @@ fn a_program_calling_an_unknown_function_does_not_start() {
     let c = start("ideal");
     assert_refused(
         &c,
-        "def f():\n  sync()\n  movej([0, 0, 0, 0, 0, 0])\nend\n",
+        "def f():\n  sync()\n  movejj([0, 0, 0, 0, 0, 0])\nend\n",
         3,
-        "unknown function `movej`",
+        "compile_error_name_not_found:movejj:",
     );
 }
 
@@ -243,7 +245,7 @@ fn a_call_with_a_wrong_number_of_arguments_does_not_start() {
         &c,
         "def f():\n  x = cos(1, 2)\nend\n",
         2,
-        "wrong number of arguments",
+        "Type error: cos takes exactly 1 arguments (2 given)",
     );
 }
 
@@ -254,7 +256,7 @@ fn a_program_reading_an_undefined_variable_does_not_start() {
         &c,
         "def f():\n  x = 1\n  y = x + z\nend\n",
         3,
-        "undefined variable `z`",
+        "compile_error_name_not_found:z:",
     );
 }
 
@@ -281,30 +283,39 @@ fn a_truncated_or_edited_control_script_is_refused() {
     use tcfcal::ur::script::{ScriptOptions, control_script};
     let c = start("ideal");
     let text = control_script(&ScriptOptions::default()).expect("script");
-    let edited = text.replace("stopl(", "stopj(");
+    let edited = text.replace("stopl(", "stopx(");
     let line = edited
         .lines()
-        .position(|l| l.contains("stopj("))
+        .position(|l| l.contains("stopx("))
         .expect("the stop line") as u32
         + 1;
-    assert_refused(&c, &edited, line, "unknown function `stopj`");
+    assert_refused(&c, &edited, line, "compile_error_name_not_found:stopx:");
     let cut = text
         .lines()
         .take_while(|l| !l.contains("while True:"))
         .chain(["  while True:", "    sync()", "end"])
         .collect::<Vec<_>>()
         .join("\n");
-    assert_refused(&c, &format!("{cut}\n"), 1, "has no `end`");
+    assert_refused(&c, &format!("{cut}\n"), 1, "syntax_error_on_line:1:def ");
 }
 
 #[test]
 fn the_secondary_interface_refuses_other_scripts() {
     let c = start("ideal");
-    let texts = send_script(&c, "def other():\n  movej([0, 0, 0, 0, 0, 0])\nend\n");
+    let texts = send_script(&c, "def other():\n  movejj([0, 0, 0, 0, 0, 0])\nend\n");
     assert_eq!(texts.len(), 1, "{texts:?}");
-    assert!(texts[0].contains("not run"), "{}", texts[0]);
+    assert!(
+        texts[0].contains("compile_error_name_not_found:movejj:"),
+        "{}",
+        texts[0]
+    );
+    // A single line is a program of that line (CB3's `set_digital_out` is no e-Series
+    // function).
     let texts = send_script(&c, "set_digital_out(0, True)\n");
-    assert!(texts[0].contains("not run"), "{texts:?}");
+    assert!(
+        texts[0].contains("compile_error_name_not_found:set_digital_out:"),
+        "{texts:?}"
+    );
     assert!(!c.program_running());
 }
 
@@ -381,21 +392,22 @@ fn protocol_version_1_clients_are_served_too() {
     }
 }
 
-/// The frame main's link sent: the tcfcal header line before `def`. UR's script manual
-/// ("Connecting to URControl") wants `def`/`sec` first in the first column: the controller
-/// refuses it, naming line 1, and runs nothing.
+/// A line before `def` is a line of its own ("URScript programs or commands are sent in
+/// clear text", UR script manual, "Connecting to URControl"): a statement there runs as a
+/// program of its own before the program (here one that does not compile, refused with
+/// URControl's words for its line), and the program after it is taken.
 #[test]
-fn a_script_with_a_line_before_def_is_refused() {
+fn a_line_before_def_is_taken_on_its_own() {
     use tcfcal::ur::script::{ScriptOptions, control_script};
     let c = start("ideal");
     let text = control_script(&ScriptOptions::default()).expect("script");
-    let mut lines: Vec<&str> = text.lines().collect();
-    let header = lines.remove(1).trim_start().to_owned();
-    let header_first = format!("{header}\n{}\n", lines.join("\n"));
-    let texts = send_script(&c, &header_first);
+    let texts = send_script(&c, "x = undefined_before_def\n");
     assert_eq!(texts.len(), 1, "{texts:?}");
-    assert!(texts[0].contains("line 1"), "{}", texts[0]);
-    assert!(texts[0].contains("`def` or `sec`"), "{}", texts[0]);
+    assert!(
+        texts[0].contains("compile_error_name_not_found:undefined_before_def:"),
+        "{}",
+        texts[0]
+    );
     assert!(!c.program_running());
     // The script as sent now starts.
     let mut s = TcpStream::connect(c.addrs().secondary).expect("connect");
@@ -748,7 +760,7 @@ fn the_secondary_interface_carries_no_robot_message() {
     }
     // Refused: not a program.
     secondary
-        .write_all(b"def other():\n  movej([0, 0, 0, 0, 0, 0])\nend\n")
+        .write_all(b"def other():\n  movejj([0, 0, 0, 0, 0, 0])\nend\n")
         .expect("write");
     let text = control_script(&ScriptOptions::default()).expect("script");
     // Read for a second after the script starts, then inject the error and read two more
@@ -795,7 +807,12 @@ fn the_secondary_interface_carries_no_robot_message() {
         "one version message"
     );
     let texts = robot_message_texts(&on_primary);
-    assert!(texts.iter().any(|t| t.contains("not run")), "{texts:?}");
+    assert!(
+        texts
+            .iter()
+            .any(|t| t.contains("compile_error_name_not_found:movejj:")),
+        "{texts:?}"
+    );
     // The runtime error of the script's own movec line (found in the text sent).
     let movec = text
         .lines()
@@ -921,4 +938,151 @@ fn the_watchdog_counts_from_its_call() {
         "{:?}",
         set.elapsed()
     );
+}
+
+/// The robot messages on the primary interface until `done` holds for them (bounded wait).
+fn primary_messages_until(
+    c: &VirtualController,
+    send: &[u8],
+    done: impl Fn(&[String]) -> bool,
+) -> Vec<String> {
+    let mut primary = TcpStream::connect(c.addrs().primary).expect("connect");
+    primary
+        .set_read_timeout(Some(Duration::from_millis(50)))
+        .expect("timeout");
+    let mut got = Vec::new();
+    let mut chunk = [0u8; 8192];
+    let deadline = Instant::now() + TIMEOUT;
+    while primary_packages(&got).is_empty() {
+        assert!(Instant::now() < deadline, "no version message");
+        if let Ok(n) = primary.read(&mut chunk) {
+            got.extend_from_slice(&chunk[..n]);
+        }
+    }
+    let mut s = TcpStream::connect(c.addrs().secondary).expect("connect");
+    s.write_all(send).expect("write");
+    let deadline = Instant::now() + TIMEOUT;
+    loop {
+        let texts = robot_message_texts(&got);
+        if done(&texts) || Instant::now() > deadline {
+            return texts;
+        }
+        if let Ok(n) = primary.read(&mut chunk) {
+            got.extend_from_slice(&chunk[..n]);
+        }
+    }
+}
+
+/// As on a real controller (URCL's `test_primary_client.cpp`, test_program_execution): a
+/// key message PROGRAM_XXX_STARTED with the program's name, its `textmsg` as a text message,
+/// then PROGRAM_XXX_STOPPED.
+#[test]
+fn a_program_says_it_started_its_textmsg_and_that_it_stopped() {
+    let c = start("ideal");
+    let texts = primary_messages_until(
+        &c,
+        b"def test_fun():\n  textmsg(\"still running\")\n  sleep(0.1)\n  sync()\nend\n",
+        |t| t.iter().any(|m| m.starts_with("PROGRAM_XXX_STOPPED")),
+    );
+    let at = |what: &str| texts.iter().position(|m| m == what);
+    let started = at("PROGRAM_XXX_STARTED: test_fun").expect("started");
+    let text = at("still running").expect("textmsg");
+    let stopped = at("PROGRAM_XXX_STOPPED: test_fun").expect("stopped");
+    assert!(started < text && text < stopped, "{texts:?}");
+}
+
+/// URCL sends `stop program` on the line before its `def externalControl():`; python-urx
+/// sends one-line programs such as `movel(p[...], a, v)`: both are taken as a real
+/// controller takes them, and the one-line movel moves the robot.
+#[test]
+fn urcl_stop_program_and_urx_one_line_programs_are_taken() {
+    let c = start("ideal");
+    let texts = primary_messages_until(
+        &c,
+        b"stop program\ndef externalControl():\n\ttextmsg(\"ExternalControl: External control active\")\nend\n",
+        |t| t.iter().any(|m| m.starts_with("PROGRAM_XXX_STOPPED")),
+    );
+    assert!(
+        texts
+            .iter()
+            .any(|m| m == "ExternalControl: External control active"),
+        "{texts:?}"
+    );
+    let before = c.latest_sample().expect("sample").base_from_flange;
+    let t = before.translation.vector / 1000.0;
+    let r = before.rotation.scaled_axis();
+    let line = format!(
+        "movel(p[{}, {}, {}, {}, {}, {}], a=0.5, v=0.05)\n",
+        t.x + 0.005,
+        t.y,
+        t.z,
+        r.x,
+        r.y,
+        r.z
+    );
+    let texts = primary_messages_until(&c, line.as_bytes(), |t| {
+        t.iter().any(|m| m.starts_with("PROGRAM_XXX_STOPPED"))
+    });
+    assert!(
+        texts
+            .iter()
+            .any(|m| m == "PROGRAM_XXX_STOPPED: line_program"),
+        "{texts:?}"
+    );
+    let after = c.latest_sample().expect("sample").base_from_flange;
+    let moved = after.translation.vector - before.translation.vector;
+    assert!(
+        (moved.x - 5.0).abs() < 0.05 && moved.yz().norm() < 0.05,
+        "{moved:?}"
+    );
+}
+
+/// A `sec` program runs beside the main program, which goes on.
+#[test]
+fn a_secondary_program_runs_beside_the_main_program() {
+    let c = start("ideal");
+    let _s = start_program(
+        &c,
+        "def main_prog():\n  while True:\n    sync()\n  end\nend\n",
+    );
+    let texts = primary_messages_until(&c, b"sec setup():\n  textmsg(\"beside\")\nend\n", |t| {
+        t.iter().any(|m| m == "beside")
+    });
+    assert!(texts.iter().any(|m| m == "beside"), "{texts:?}");
+    assert!(c.program_running(), "{:?}", c.program_stop_reason());
+}
+
+/// A watchdog frequency of 1e-20 Hz (a period no clock holds) and a 0.9 MB script do not stop
+/// the controller: it goes on ticking (the script is compiled outside its real-time loop's
+/// lock) and refuses the script with URControl's words.
+#[test]
+fn hostile_scripts_do_not_stop_the_controller() {
+    let c = start("ur10e-nominal");
+    let _s = start_program(
+        &c,
+        "def w():\n  rtde_set_watchdog(\"input_int_register_0\", 1e-20, \"PAUSE\")\n  while True:\n    sync()\n  end\nend\n",
+    );
+    let mut big = String::from("def big():\n");
+    while big.len() < 900_000 {
+        big.push_str("  x = 1 + 2 * 3 - 4 / 5 + 6 * 7 - 8 / 9\n");
+    }
+    big.push_str("  y = undefined_name\nend\n");
+    let deadline = Instant::now() + TIMEOUT;
+    let t0 = loop {
+        if let Some(s) = c.latest_sample() {
+            break s.time_s;
+        }
+        assert!(Instant::now() < deadline, "no sample");
+        std::thread::sleep(Duration::from_millis(5));
+    };
+    let texts = send_script(&c, &big);
+    assert!(
+        texts
+            .iter()
+            .any(|t| t.contains("compile_error_name_not_found:undefined_name:")),
+        "{texts:?}"
+    );
+    let t1 = c.latest_sample().expect("sample").time_s;
+    assert!(t1 > t0, "the controller stopped ticking");
+    assert!(c.program_running(), "{:?}", c.program_stop_reason());
 }
