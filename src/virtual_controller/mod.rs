@@ -10,11 +10,12 @@
 //!   or an integer fraction of it.
 //! - Dashboard (29999): UR's reply texts ([`crate::ur::dashboard::reply_to_line`]) and their
 //!   effects on power, brakes, protective stop and the running program.
-//! - Secondary interface (30002): takes a URScript program and runs it with the URScript
+//! - Secondary interface (30002): takes URScript programs, single-line programs and
+//!   controller commands ([`urscript::intake`], [`programs`]) and runs them with the URScript
 //!   interpreter ([`urscript`]), one controller tick at a time, its motions on the cell; a
-//!   text that does not compile is refused with a runtime-exception robot message (on the
-//!   primary interface) naming its line and column, and a runtime error stops the program
-//!   with one. It streams only what a real controller streams there (UR's guide: "only robot
+//!   text that does not compile is refused with URControl's runtime-exception robot message
+//!   (on the primary interface) naming its line and column, and a runtime error stops the
+//!   program with one. It streams only what a real controller streams there (UR's guide: "only robot
 //!   state and the Version messages"): the version message on connect, then the robot state
 //!   at 10 Hz in the layout of the software version it claims ([`secondary_stream`]).
 //! - Primary interface ([`crate::ur::PRIMARY_PORT`], 30001, always served): the same stream,

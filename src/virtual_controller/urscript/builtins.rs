@@ -681,9 +681,10 @@ pub fn call(b: Builtin, args: &[Value], cx: &mut Ctx<'_>) -> Result<Outcome, Fau
                 r * 1000.0,
                 cx.cell,
             )?;
-            match sent {
-                Some(id) => Ok(Outcome::Block(Value::None, Wait::Motion(id))),
-                None => none,
+            match (sent, cx.robot.planner.take_backlog()) {
+                (Some(id), _) => Ok(Outcome::Block(Value::None, Wait::Motion(id))),
+                (None, Some(earlier)) => Ok(Outcome::Block(Value::None, Wait::Motion(earlier))),
+                (None, None) => none,
             }
         }
         B::Stopl => {

@@ -43,6 +43,10 @@ pub struct Planner {
     pending: Option<Arcs>,
     /// The thread whose motion the cell executes, and its id.
     active: Option<(usize, MotionId)>,
+    /// A motion sent while an earlier one still ran: the earlier one, which the sending
+    /// thread waits for before it may queue more (a loop of blended arcs cannot fill the
+    /// cell's queue; on a robot a blended motion returns when its blend begins).
+    backlog: Option<MotionId>,
 }
 
 /// A circle's centre, normal (the arc turns counter-clockwise about it), radius (mm) and an
@@ -192,8 +196,15 @@ impl Planner {
         let id = cell
             .send(Motion::Circle(circle))
             .map_err(|e| format!("movec: {e}"))?;
-        self.active = Some((p.owner, id));
+        if let Some((_, earlier)) = self.active.replace((p.owner, id)) {
+            self.backlog = Some(earlier);
+        }
         Ok(Some(id))
+    }
+
+    /// The earlier motion to wait for, if a motion was sent while it still ran.
+    pub fn take_backlog(&mut self) -> Option<MotionId> {
+        self.backlog.take()
     }
 
     /// `stopl(a)`: the robot decelerates to rest along its path at `decel_mm_s2`; pending
@@ -201,6 +212,7 @@ impl Planner {
     pub fn stop(&mut self, decel_mm_s2: f64, cell: &mut VirtualCell) {
         self.pending = None;
         self.active = None;
+        self.backlog = None;
         cell.stop_at(decel_mm_s2);
     }
 
@@ -230,6 +242,7 @@ impl Planner {
     /// The program stops: so does its motion.
     pub fn halt(&mut self, cell: &mut VirtualCell) {
         self.pending = None;
+        self.backlog = None;
         if self.active.take().is_some() {
             cell.stop();
         }

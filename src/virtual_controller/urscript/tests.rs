@@ -652,3 +652,18 @@ fn sleep_and_movel_with_a_time_take_their_time() {
         - cell.start_pose().translation.vector;
     assert!((moved.x - 10.0).abs() < 0.05, "{moved:?}");
 }
+
+/// A loop of blended arcs that do not join into one circle waits for the earlier arc before
+/// it queues more: at most two motions are queued, not one per pass of the loop.
+#[test]
+fn a_loop_of_blended_arcs_waits_for_the_robot() {
+    let text = "def f():\n  c = get_target_tcp_pose()\n  def at(dx, dy):\n    return p[c[0] + dx, c[1] + dy, c[2], c[3], c[4], c[5]]\n  end\n  n = 0\n  while True:\n    movec(at(0.005, 0.005), at(0.01, 0), a=1, v=0.05, r=0.001)\n    movec(at(0.005, -0.002), at(0, 0), a=1, v=0.05, r=0.001)\n    n = n + 1\n    write_output_integer_register(0, n)\n  end\nend\n";
+    let mut regs = RegisterFile::default();
+    let (outcome, ..) = run(text, 300, &mut regs, |_, _, _| false);
+    assert_eq!(outcome, TickOutcome::Running);
+    assert!(
+        regs.output_int[0] <= 2,
+        "{} passes queued",
+        regs.output_int[0]
+    );
+}
