@@ -326,6 +326,11 @@ impl VirtualCell {
         }
     }
 
+    /// The robot's tool speed and acceleration limits.
+    pub fn limits(&self) -> crate::robot::Limits {
+        self.link.limits()
+    }
+
     /// The commanded flange pose now (the controller's target pose).
     pub fn target_pose(&self) -> Isometry3<f64> {
         self.link.target_pose()

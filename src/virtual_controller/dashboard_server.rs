@@ -279,6 +279,14 @@ pub fn answer(st: &mut State, v: &ControllerVersion, line: &str, now_s: f64) -> 
     (reply(st, v, command, &argument, now_s), after(command))
 }
 
+/// The effect of `command` (without an argument) as the dashboard applies it: the
+/// controller commands of the primary and secondary interfaces (`power on`, ...) do the same.
+pub fn apply(st: &mut State, command: Command) {
+    let v = st.software;
+    let now_s = st.now_s;
+    let _ = reply(st, &v, command, "", now_s);
+}
+
 fn after(c: Command) -> After {
     match c {
         Command::Quit => After::Close,

@@ -10,11 +10,12 @@
 //!   or an integer fraction of it.
 //! - Dashboard (29999): UR's reply texts ([`crate::ur::dashboard::reply_to_line`]) and their
 //!   effects on power, brakes, protective stop and the running program.
-//! - Secondary interface (30002): takes a URScript program and runs it with the URScript
+//! - Secondary interface (30002): takes URScript programs, single-line programs and
+//!   controller commands ([`urscript::intake`], [`programs`]) and runs them with the URScript
 //!   interpreter ([`urscript`]), one controller tick at a time, its motions on the cell; a
-//!   text that does not compile is refused with a runtime-exception robot message (on the
-//!   primary interface) naming its line and column, and a runtime error stops the program
-//!   with one. It streams only what a real controller streams there (UR's guide: "only robot
+//!   text that does not compile is refused with URControl's runtime-exception robot message
+//!   (on the primary interface) naming its line and column, and a runtime error stops the
+//!   program with one. It streams only what a real controller streams there (UR's guide: "only robot
 //!   state and the Version messages"): the version message on connect, then the robot state
 //!   at 10 Hz in the layout of the software version it claims ([`secondary_stream`]).
 //! - Primary interface ([`crate::ur::PRIMARY_PORT`], 30001, always served): the same stream,
@@ -28,6 +29,7 @@
 pub mod cell;
 mod dashboard_server;
 pub mod kinematics;
+mod programs;
 pub mod registers;
 pub mod safety;
 pub mod secondary_stream;
@@ -265,6 +267,8 @@ struct State {
     operational_mode: Option<String>,
     /// Controller time of the latest tick, s.
     now_s: f64,
+    /// The controller software it claims.
+    software: ControllerVersion,
     /// [`Fault::ScriptRuntimeError`] is armed: the circle is written into the command
     /// registers before each tick until the program stops.
     impossible_circle: bool,
@@ -283,7 +287,9 @@ struct State {
     demo: bool,
     demo_next: usize,
     demo_last: Option<MotionId>,
-    log: Vec<String>,
+    log: programs::Log,
+    /// Secondary (`sec`) programs running beside the main program.
+    secondary: Vec<Runtime>,
 }
 
 struct Shared {
@@ -372,6 +378,7 @@ impl VirtualController {
                 popup: None,
                 operational_mode: None,
                 now_s: cell_time_s,
+                software,
                 impossible_circle: false,
                 sessions: Vec::new(),
                 other_streams: HashMap::new(),
@@ -384,7 +391,8 @@ impl VirtualController {
                 demo: options.demo_motion,
                 demo_next: 0,
                 demo_last: None,
-                log: Vec::new(),
+                log: programs::Log::default(),
+                secondary: Vec::new(),
             }),
             stop: AtomicBool::new(false),
             next_session: AtomicU64::new(1),
@@ -538,7 +546,7 @@ impl VirtualController {
 
     /// What happened (program starts and stops, refused scripts, faults), oldest first.
     pub fn log(&self) -> Vec<String> {
-        self.shared.lock().log.clone()
+        self.shared.lock().log.to_vec()
     }
 
     /// Stops serving and closes every connection.
@@ -751,6 +759,8 @@ fn run_tick(st: &mut State, sample: &Sample) {
         write_impossible_circle(&mut st.regs);
     }
     let mut outcome = TickOutcome::Running;
+    let mut protective_stop = false;
+    let mut messages = (Vec::new(), 0);
     if let Program::Running {
         runtime,
         paused: false,
@@ -759,11 +769,21 @@ fn run_tick(st: &mut State, sample: &Sample) {
         && st.safety.allows_motion()
     {
         outcome = runtime.tick(sample, &mut st.regs, &mut st.cell);
-        for text in runtime.take_messages() {
-            st.log.push(format!("textmsg: {text}"));
-        }
         if runtime.take_watchdog_set() {
             st.heartbeat_at = Some(Instant::now());
+        }
+        protective_stop = runtime.take_protective_stop();
+        messages = runtime.take_messages();
+    }
+    post_messages(st, messages);
+    programs::tick_secondary(st, sample);
+    if protective_stop {
+        // `protective_stop()`: as the safety system would raise it.
+        st.cell.trigger_protective_stop();
+        st.protective_stop_at = Some(Instant::now());
+        st.log.push("protective stop (protective_stop())".into());
+        if let Program::Running { paused, .. } = &mut st.program {
+            *paused = true;
         }
     }
     match outcome {
@@ -771,6 +791,12 @@ fn run_tick(st: &mut State, sample: &Sample) {
         TickOutcome::Finished => stop_program(st, "the program finished".into()),
         TickOutcome::Failed(e) => {
             stop_program(st, format!("runtime error in line {}: {}", e.line, e.text));
+            if e.text == urscript::TOO_MUCH_BEHIND {
+                // The real-time loop could not keep up: a protective stop follows (UR
+                // script manual, "Thread scheduling").
+                st.cell.trigger_protective_stop();
+                st.protective_stop_at = Some(Instant::now());
+            }
             broadcast(
                 st,
                 &RobotMessage::RuntimeException {
@@ -814,7 +840,8 @@ fn watchdog(st: &mut State) {
         return;
     };
     let Some(w) = runtime.watchdog() else { return };
-    let allowed = Duration::from_secs_f64(1.0 / w.min_hz);
+    // A tiny frequency (1e-20 Hz) is a period no Duration holds: as good as never.
+    let allowed = Duration::try_from_secs_f64(1.0 / w.min_hz).unwrap_or(Duration::MAX);
     let Some(at) = st.heartbeat_at else { return };
     if at.elapsed() <= allowed {
         return;
@@ -938,11 +965,41 @@ fn pause_program(st: &mut State, why: &str) {
 
 fn stop_program(st: &mut State, reason: String) {
     st.impossible_circle = false;
+    let mut stopped = None;
     if let Program::Running { runtime, .. } = &mut st.program {
         runtime.halt(&mut st.cell);
+        stopped = Some(runtime.name().to_owned());
     }
     st.log.push(reason.clone());
     st.program = Program::Stopped { reason };
+    // A real controller says so on the primary interface: a key message titled
+    // PROGRAM_XXX_STOPPED with the program's name (URCL's test_primary_client.cpp).
+    if let Some(name) = stopped {
+        broadcast(st, &program_key("PROGRAM_XXX_STOPPED", name));
+    }
+}
+
+fn program_key(title: &str, name: String) -> RobotMessage {
+    RobotMessage::Key {
+        code: 0,
+        argument: 0,
+        title: title.into(),
+        text: name,
+    }
+}
+
+/// Sends the program's `textmsg` texts as text messages on the primary interface, as a real
+/// controller does, and logs them.
+fn post_messages(st: &mut State, (texts, dropped): (Vec<String>, usize)) {
+    for text in texts {
+        st.log.push(format!("textmsg: {text}"));
+        broadcast(st, &RobotMessage::Text(text));
+    }
+    if dropped > 0 {
+        st.log.push(format!(
+            "{dropped} textmsg texts dropped: the program sends them faster than they go out"
+        ));
+    }
 }
 
 fn start_program(st: &mut State, program: Arc<urscript::Compiled>) {
@@ -957,10 +1014,12 @@ fn start_program(st: &mut State, program: Arc<urscript::Compiled>) {
     st.heartbeat_at = Some(Instant::now());
     st.log.push(format!("program {} started", program.name()));
     st.program_name = program.name().to_owned();
+    let name = program.name().to_owned();
     st.program = Program::Running {
         runtime: Box::new(Runtime::start(program)),
         paused: false,
     };
+    broadcast(st, &program_key("PROGRAM_XXX_STARTED", name));
 }
 
 /// Sends the sample to every started RTDE session whose rate it falls on.
