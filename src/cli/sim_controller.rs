@@ -34,6 +34,10 @@ pub struct Args {
     /// runtime error), as on a real controller; scripts are taken there too (0: any free port)
     #[arg(long, default_value_t = crate::ur::PRIMARY_PORT)]
     primary_port: u16,
+    /// Real-time interface port: scripts are taken there too (ur_rtde sends its control
+    /// script to it); its state package is not streamed (0: any free port)
+    #[arg(long, default_value_t = crate::virtual_controller::REALTIME_PORT)]
+    realtime_port: u16,
     /// Stop after this many seconds (default: run until Ctrl-C)
     #[arg(long, allow_negative_numbers = true)]
     duration_s: Option<f64>,
@@ -119,6 +123,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         dashboard_port: args.dashboard_port,
         secondary_port: args.secondary_port,
         primary_port: args.primary_port,
+        realtime_port: args.realtime_port,
         demo_motion: args.demo_motion,
         mounted: match args.mounted {
             OnFlange::Tool => Mounted::Tool,
@@ -136,7 +141,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
     let a = controller.addrs();
     super::print_out(&format!(
         "tcfcal sim-controller: scenario {} (seed {}), controller {}\n  RTDE       {}\n  \
-         dashboard  {}\n  secondary  {}\n  primary    {}\n{}\n",
+         dashboard  {}\n  secondary  {}\n  primary    {}\n  real-time  {}\n{}\n",
         args.scenario,
         args.seed,
         controller.controller_version(),
@@ -144,6 +149,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         a.dashboard,
         a.secondary,
         a.primary,
+        a.realtime,
         match duration {
             Some(d) => format!("running for {:.1} s", d.as_secs_f64()),
             None => "running until Ctrl-C".to_owned(),

@@ -22,9 +22,10 @@
 //!   scripts taken as on the secondary, and every robot message (text, error code, key,
 //!   runtime exception), as UR's guide has it ("Robot state and messages").
 //!
-//! Not modelled: joint kinematics (joint fields are plausible constants, not a solution of the
-//! arm's kinematics), forces, currents and temperatures (constants), the read-only
-//! interfaces (30011, 30012), the real-time interface (30003). The cell itself is reached only through [`cell::VirtualCell`].
+//! The arm's joints follow its kinematics ([`kinematics`]); its safety states take their
+//! time ([`safety`]). Not modelled: forces, currents and temperatures (constants), the read-only
+//! interfaces (30011, 30012), the real-time interface's (30003) state package (it takes
+//! scripts). The cell itself is reached only through [`cell::VirtualCell`].
 
 pub mod cell;
 mod dashboard_server;
@@ -60,6 +61,9 @@ use registers::RegisterFile;
 use safety::{Power, SafetyMode};
 use urscript::{Runtime, TickOutcome, WatchdogAction};
 
+/// UR's real-time client interface port.
+pub const REALTIME_PORT: u16 = 30003;
+
 /// The build date the dashboard's `PolyscopeVersion` gives.
 const BUILD_DATE_SHORT: &str = "Mar 22 2022";
 
@@ -79,6 +83,9 @@ pub struct ControllerOptions {
     /// The primary interface (UR's is [`crate::ur::PRIMARY_PORT`]): the secondary's stream
     /// and every robot message.
     pub primary_port: u16,
+    /// The real-time interface (UR's 30003): takes scripts (ur_rtde sends its control
+    /// script there); its state package is not streamed.
+    pub realtime_port: u16,
     /// Move the robot to and fro across the beams while no program runs (for demos and the
     /// interoperability check).
     pub demo_motion: bool,
@@ -109,6 +116,7 @@ impl Default for ControllerOptions {
             dashboard_port: dashboard::DASHBOARD_PORT,
             secondary_port: crate::ur::SECONDARY_PORT,
             primary_port: crate::ur::PRIMARY_PORT,
+            realtime_port: REALTIME_PORT,
             demo_motion: false,
             mounted: Mounted::Tool,
             speed_factor: 1.0,
@@ -129,6 +137,7 @@ impl ControllerOptions {
             dashboard_port: 0,
             secondary_port: 0,
             primary_port: 0,
+            realtime_port: 0,
             ..ControllerOptions::default()
         }
     }
@@ -141,6 +150,7 @@ pub struct Addrs {
     pub dashboard: SocketAddr,
     pub secondary: SocketAddr,
     pub primary: SocketAddr,
+    pub realtime: SocketAddr,
 }
 
 /// Why the virtual controller cannot start.
@@ -342,6 +352,7 @@ impl VirtualController {
         let dash = bind("the dashboard", options.dashboard_port)?;
         let secondary = bind("the secondary interface", options.secondary_port)?;
         let primary = bind("the primary interface", options.primary_port)?;
+        let realtime = bind("the real-time interface", options.realtime_port)?;
         let local = |l: &TcpListener, what| {
             l.local_addr().map_err(|source| ControllerError::Bind {
                 what,
@@ -354,6 +365,7 @@ impl VirtualController {
             dashboard: local(&dash, "the dashboard")?,
             secondary: local(&secondary, "the secondary interface")?,
             primary: local(&primary, "the primary interface")?,
+            realtime: local(&realtime, "the real-time interface")?,
         };
         let cell_time_s = cell.time_s();
         let software = software_version(cell.is_cb3(), options.software_version.as_deref())
@@ -405,6 +417,7 @@ impl VirtualController {
             (dash, servers::Kind::Dashboard),
             (secondary, servers::Kind::Secondary),
             (primary, servers::Kind::Primary),
+            (realtime, servers::Kind::Realtime),
         ] {
             let s = Arc::clone(&shared);
             threads.push(thread::spawn(move || {
@@ -1067,6 +1080,8 @@ struct FieldContext {
     sample: Sample,
     tcp_pose: [f64; 6],
     tcp_offset: [f64; 6],
+    /// The commanded TCP pose (no report noise).
+    target_tcp_pose: [f64; 6],
     tcp_speed: [f64; 6],
     joints: ArmJoints,
     digital_outputs: u32,
@@ -1107,6 +1122,9 @@ impl FieldContext {
         FieldContext {
             sample: *sample,
             tcp_pose: crate::ur::link::pose_to_ur(&tcp),
+            target_tcp_pose: crate::ur::link::pose_to_ur(
+                &(st.cell.target_pose() * flange_from_tcp),
+            ),
             tcp_offset: crate::ur::link::pose_to_ur(&flange_from_tcp),
             tcp_speed,
             joints: st.cell.joints_at(sample.time_s),
@@ -1135,7 +1153,8 @@ impl FieldContext {
     fn value(&self, name: &str, data_type: DataType) -> Value {
         let v = match name {
             "timestamp" => Value::Double(self.sample.time_s),
-            "actual_TCP_pose" | "target_TCP_pose" => Value::Vector6d(self.tcp_pose),
+            "actual_TCP_pose" => Value::Vector6d(self.tcp_pose),
+            "target_TCP_pose" => Value::Vector6d(self.target_tcp_pose),
             "actual_TCP_speed" | "target_TCP_speed" => Value::Vector6d(self.tcp_speed),
             "tcp_offset" => Value::Vector6d(self.tcp_offset),
             "actual_q" => Value::Vector6d(self.joints.actual),

@@ -78,6 +78,7 @@ pub(super) enum Kind {
     Dashboard,
     Secondary,
     Primary,
+    Realtime,
 }
 
 /// How long a blocking read waits before looking at the stop flag again.
@@ -98,8 +99,12 @@ pub(super) fn accept_loop(listener: &TcpListener, kind: Kind, shared: &Arc<Share
                     Kind::Dashboard => serve_dashboard(stream, &s),
                     // Both take scripts and stream the state; only the primary gets the robot
                     // messages, as on a real controller.
-                    Kind::Secondary => serve_secondary(stream, &s, false),
-                    Kind::Primary => serve_secondary(stream, &s, true),
+                    Kind::Secondary => serve_secondary(stream, &s, false, true),
+                    Kind::Primary => serve_secondary(stream, &s, true, true),
+                    // The real-time interface takes scripts as the others do (ur_rtde sends
+                    // its control script there); its own 125/500 Hz state package is not
+                    // streamed (docs/ur-setup.md).
+                    Kind::Realtime => serve_secondary(stream, &s, false, false),
                 });
             }
             Err(e) if e.kind() == io::ErrorKind::WouldBlock => {
@@ -516,17 +521,18 @@ const BUILD_DATE: &str = "22-03-2022, 10:00:00";
 /// the primary connections). A text is bounded in size and in the time it may take to
 /// arrive. A client that reads nothing for long enough
 /// to fill its socket's buffers is dropped after a 2 s write timeout.
-fn serve_secondary(mut stream: TcpStream, shared: &Arc<Shared>, primary: bool) {
+fn serve_secondary(mut stream: TcpStream, shared: &Arc<Shared>, primary: bool, stream_state: bool) {
     let (outbox, inbox) = sync_channel::<Vec<u8>>(64);
     let _guard = keep_stream(shared, &stream, primary.then_some(outbox));
     let _ = stream.set_write_timeout(Some(Duration::from_secs(2)));
     let layout = Layout::of(&shared.software);
-    if stream
-        .write_all(&secondary_stream::version_message(
-            &shared.software,
-            BUILD_DATE,
-        ))
-        .is_err()
+    if stream_state
+        && stream
+            .write_all(&secondary_stream::version_message(
+                &shared.software,
+                BUILD_DATE,
+            ))
+            .is_err()
     {
         return;
     }
@@ -549,7 +555,7 @@ fn serve_secondary(mut stream: TcpStream, shared: &Arc<Shared>, primary: bool) {
             }
         }
         let now = Instant::now();
-        if now >= next_state {
+        if stream_state && now >= next_state {
             // On time at 10 Hz on average; after a stall, from now on.
             next_state = (next_state + STATE_PERIOD).max(now);
             let state = {

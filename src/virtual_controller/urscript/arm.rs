@@ -291,21 +291,33 @@ pub fn call(b: ArmBuiltin, args: &[Value], cx: &mut Ctx<'_>) -> Result<Outcome, 
                 );
             }
             let v = Vector3::new(xd[0], xd[1], xd[2]) * 1000.0;
-            cx.robot.planner.stop(a * 1000.0, cx.cell);
+            // The same speed again while its line runs (a client's control loop calls
+            // speedl every step): the robot keeps going.
+            let same = cx
+                .robot
+                .speed
+                .is_some_and(|(x, id)| x == xd && !cx.sample.motion.is_over(id));
             let run_s = t.filter(|t| *t > 0.0).unwrap_or(SPEED_WITHOUT_TIME_S);
             let speed = v.norm();
-            if speed > 1e-9 {
-                let from = cx.cell.target_pose();
+            if !same {
+                cx.robot.speed = None;
+                cx.robot.planner.stop(a * 1000.0, cx.cell);
+            }
+            if !same && speed > 1e-9 {
+                // From where the stop just planned brings the flange to rest.
+                let from = cx.cell.planned_end_pose();
                 let travel = speed * run_s + speed * speed / (2.0 * a * 1000.0);
                 let to = Isometry3::from_parts(
                     (from.translation.vector + v.normalize() * travel).into(),
                     from.rotation,
                 );
                 let tcp = Isometry3::identity();
-                cx.robot
+                let id = cx
+                    .robot
                     .planner
                     .movel(cx.thread, &to, &tcp, speed, a * 1000.0, cx.cell)
                     .map_err(|e| format!("runtime error: `speedl`: {e}"))?;
+                cx.robot.speed = Some((xd, id));
             }
             match t {
                 Some(t) if t > 0.0 => Ok(Outcome::Block(
@@ -339,6 +351,7 @@ pub fn call(b: ArmBuiltin, args: &[Value], cx: &mut Ctx<'_>) -> Result<Outcome, 
             // Joint deceleration at about a metre from the base: the tool's, in mm/s².
             let a = positive(name, "a", &args[0])?;
             cx.robot.planner.stop(a * 1000.0, cx.cell);
+            cx.robot.speed = None;
             Ok(Outcome::Block(Value::None, Wait::Still))
         }
         "get_inverse_kin" | "get_inverse_kin_has_solution" => {
@@ -402,9 +415,9 @@ pub fn call(b: ArmBuiltin, args: &[Value], cx: &mut Ctx<'_>) -> Result<Outcome, 
     }
 }
 
-/// How long a `speedl` without a time keeps its speed, s: until the next speed command or a
-/// stop, which ur_rtde sends (its control loop calls `speedl` every step).
-const SPEED_WITHOUT_TIME_S: f64 = 0.5;
+/// How long a `speedl` without a time keeps its speed, s, unless a stop comes first (ur_rtde
+/// calls `speedl` every step and ends with `stopl`; the same speed again keeps the line).
+const SPEED_WITHOUT_TIME_S: f64 = 5.0;
 
 /// Six numbers given as a pose or a list (`speedl`'s `xd`, `speedj`'s `qd`).
 fn pose_or_vector(name: &str, param: &str, v: &Value) -> Result<[f64; 6], Fault> {

@@ -456,6 +456,8 @@ pub struct RobotState {
     pub payload_cog: [f64; 3],
     pub payload_inertia: [f64; 6],
     pub planner: Planner,
+    /// The `speedl` in effect (arm.rs): its tool speed (m/s) and the line the cell runs for it.
+    pub speed: Option<([f64; 6], crate::robot::MotionId)>,
 }
 
 impl Default for RobotState {
@@ -471,6 +473,7 @@ impl Default for RobotState {
             payload_cog: [0.0; 3],
             payload_inertia: [0.0; 6],
             planner: Planner::default(),
+            speed: None,
         }
     }
 }
@@ -693,6 +696,7 @@ pub fn call(b: Builtin, args: &[Value], cx: &mut Ctx<'_>) -> Result<Outcome, Fau
             let a = positive("stopl", "a", &args[0])?;
             number("stopl", "aRot", &args[1])?;
             cx.robot.planner.stop(a * 1000.0, cx.cell);
+            cx.robot.speed = None;
             Ok(Outcome::Block(Value::None, Wait::Still))
         }
         B::SetTcp => {

@@ -81,6 +81,8 @@ fn calibrate_over_the_bridge_with_the_trainer_changing_tools() {
             "0",
             "--primary-port",
             "0",
+            "--realtime-port",
+            "0",
             // 2x the wall clock: the motion time limits leave the controller 2 s of robot time
             // to start a motion, which at 4x was only half a second of a busy machine's time.
             "--speed-factor",

@@ -10,7 +10,7 @@ fn tcfcal(args: &[&str]) -> std::process::Output {
         .expect("the tcfcal binary runs")
 }
 
-const FREE_PORTS: [&str; 8] = [
+const FREE_PORTS: [&str; 10] = [
     "--rtde-port",
     "0",
     "--dashboard-port",
@@ -18,6 +18,8 @@ const FREE_PORTS: [&str; 8] = [
     "--secondary-port",
     "0",
     "--primary-port",
+    "0",
+    "--realtime-port",
     "0",
 ];
 
@@ -39,7 +41,7 @@ fn says_where_it_listens_and_stops_after_its_duration() {
         String::from_utf8_lossy(&out.stderr)
     );
     assert!(stdout.contains("controller 3.15"), "{stdout}");
-    for name in ["RTDE", "dashboard", "secondary", "primary"] {
+    for name in ["RTDE", "dashboard", "secondary", "primary", "real-time"] {
         assert!(
             stdout
                 .lines()
