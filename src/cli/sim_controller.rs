@@ -93,9 +93,10 @@ enum OnFlange {
 const MAX_DURATION_S: f64 = 365.0 * 24.0 * 3600.0;
 
 pub fn run(args: &Args) -> Result<(), Failure> {
-    if !(args.speed_factor.is_finite() && args.speed_factor > 0.0 && args.speed_factor <= 50.0) {
+    let (lo, hi) = crate::virtual_controller::SPEED_FACTOR_RANGE;
+    if !(args.speed_factor >= lo && args.speed_factor <= hi) {
         return Err(Failure::BadInput(format!(
-            "--speed-factor must be between 0 and 50, got {}",
+            "--speed-factor must be {lo} to {hi} (1 = real time), got {}",
             args.speed_factor
         )));
     }

@@ -61,6 +61,12 @@ use registers::RegisterFile;
 use safety::{Power, SafetyMode};
 use urscript::{Runtime, TickOutcome, WatchdogAction};
 
+/// The speed factors the controller runs at: slower than a hundredth of real time its
+/// clients' timeouts would all fire (a factor of 1e-320 once ran and sent nothing); faster
+/// than 50 the cell's ticks outrun a laptop (the 10 kHz `ideal` cell at 50x is 500,000 ticks
+/// a second).
+pub const SPEED_FACTOR_RANGE: (f64, f64) = (0.01, 50.0);
+
 /// UR's real-time client interface port.
 pub const REALTIME_PORT: u16 = 30003;
 
@@ -304,6 +310,8 @@ struct State {
 
 struct Shared {
     state: Mutex<State>,
+    /// The open connections of every interface (bounded, idle ones make room).
+    registry: servers::Registry,
     stop: AtomicBool,
     next_session: AtomicU64,
     software: ControllerVersion,
@@ -332,8 +340,15 @@ pub struct VirtualController {
 }
 
 impl VirtualController {
-    /// Builds the cell, binds the three ports and starts serving.
+    /// Builds the cell, binds the ports and starts serving.
     pub fn start(options: &ControllerOptions) -> Result<Self, ControllerError> {
+        let (lo, hi) = SPEED_FACTOR_RANGE;
+        if !(options.speed_factor >= lo && options.speed_factor <= hi) {
+            return Err(ControllerError::Scenario(format!(
+                "the speed factor must be {lo} to {hi} (controller seconds per second), got {}",
+                options.speed_factor
+            )));
+        }
         let mut cell = VirtualCell::with_model(
             &options.scenario,
             options.seed,
@@ -371,6 +386,7 @@ impl VirtualController {
         let software = software_version(cell.is_cb3(), options.software_version.as_deref())
             .map_err(ControllerError::Scenario)?;
         let shared = Arc::new(Shared {
+            registry: servers::Registry::default(),
             software,
             rate_hz: cell.rate_hz(),
             missing_outputs: options.missing_outputs.clone(),
@@ -518,6 +534,12 @@ impl VirtualController {
     /// once).
     pub fn open_connections(&self) -> usize {
         self.shared.lock().other_streams.len()
+    }
+
+    /// How many connections the real-time interface and each of the others hold now (at
+    /// most [`servers::MAX_CONNECTIONS`] each).
+    pub fn connections_of_dashboard(&self) -> usize {
+        self.shared.registry.count(servers::Kind::Dashboard)
     }
 
     /// Why the program stopped, if it did.

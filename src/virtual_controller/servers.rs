@@ -73,7 +73,7 @@ fn apply_digital_outputs(outputs: u32, values: &[(&str, u64)]) -> u32 {
 
 /// Which server a listener is for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(super) enum Kind {
+pub enum Kind {
     Rtde,
     Dashboard,
     Secondary,
@@ -84,6 +84,95 @@ pub(super) enum Kind {
 /// How long a blocking read waits before looking at the stop flag again.
 const POLL: Duration = Duration::from_millis(50);
 
+/// The most connections one interface holds at once. UR does not document a number; a
+/// real controller's sockets are bounded too, and this keeps a flood of connections from
+/// taking the controller's threads and memory.
+pub const MAX_CONNECTIONS: usize = 32;
+
+/// A connection silent (nothing received, no RTDE stream started) for this long makes room
+/// for a new one when its interface is full.
+pub const IDLE_EVICTION: Duration = Duration::from_secs(2);
+
+/// What a connection's thread reports about it.
+#[derive(Debug)]
+pub(super) struct Activity {
+    last_rx: std::sync::Mutex<Instant>,
+    streaming: std::sync::atomic::AtomicBool,
+    closed: std::sync::atomic::AtomicBool,
+}
+
+impl Activity {
+    fn new() -> Self {
+        Activity {
+            last_rx: std::sync::Mutex::new(Instant::now()),
+            streaming: std::sync::atomic::AtomicBool::new(false),
+            closed: std::sync::atomic::AtomicBool::new(false),
+        }
+    }
+
+    /// Bytes arrived.
+    fn touch(&self) {
+        if let Ok(mut t) = self.last_rx.lock() {
+            *t = Instant::now();
+        }
+    }
+
+    /// The connection streams RTDE data (a client that only reads is not idle).
+    fn set_streaming(&self, on: bool) {
+        self.streaming
+            .store(on, std::sync::atomic::Ordering::Relaxed);
+    }
+
+    fn idle_for(&self) -> Option<Duration> {
+        if self.streaming.load(std::sync::atomic::Ordering::Relaxed) {
+            return None;
+        }
+        self.last_rx.lock().ok().map(|t| t.elapsed())
+    }
+}
+
+/// The open connections of every interface.
+#[derive(Debug, Default)]
+pub(super) struct Registry {
+    open: std::sync::Mutex<Vec<(Kind, Arc<Activity>, TcpStream)>>,
+}
+
+impl Registry {
+    /// Takes a new connection of `kind`: when the interface is full, the longest idle one
+    /// (idle for [`IDLE_EVICTION`] at least) is closed for it; with none idle, the new one is
+    /// refused. Its activity, or `None` when refused.
+    fn admit(&self, kind: Kind, stream: &TcpStream) -> Option<Arc<Activity>> {
+        let mut open = self.open.lock().unwrap_or_else(|p| p.into_inner());
+        open.retain(|(_, a, _)| !a.closed.load(std::sync::atomic::Ordering::Relaxed));
+        let count = open.iter().filter(|(k, _, _)| *k == kind).count();
+        if count >= MAX_CONNECTIONS {
+            let oldest = open
+                .iter()
+                .enumerate()
+                .filter(|(_, (k, _, _))| *k == kind)
+                .filter_map(|(i, (_, a, _))| a.idle_for().map(|d| (i, d)))
+                .filter(|(_, d)| *d >= IDLE_EVICTION)
+                .max_by_key(|(_, d)| *d)
+                .map(|(i, _)| i)?;
+            let (_, a, s) = open.swap_remove(oldest);
+            a.closed.store(true, std::sync::atomic::Ordering::Relaxed);
+            let _ = s.shutdown(std::net::Shutdown::Both);
+        }
+        let activity = Arc::new(Activity::new());
+        let clone = stream.try_clone().ok()?;
+        open.push((kind, Arc::clone(&activity), clone));
+        Some(activity)
+    }
+
+    /// How many connections of `kind` are open.
+    pub(super) fn count(&self, kind: Kind) -> usize {
+        let open = self.open.lock().unwrap_or_else(|p| p.into_inner());
+        open.iter()
+            .filter(|(k, a, _)| *k == kind && !a.closed.load(std::sync::atomic::Ordering::Relaxed))
+            .count()
+    }
+}
+
 /// Accepts connections until the controller stops; one thread per connection.
 pub(super) fn accept_loop(listener: &TcpListener, kind: Kind, shared: &Arc<Shared>) {
     while !shared.stopping() {
@@ -93,18 +182,16 @@ pub(super) fn accept_loop(listener: &TcpListener, kind: Kind, shared: &Arc<Share
                     continue;
                 }
                 let _ = stream.set_nodelay(true);
+                let Some(activity) = shared.registry.admit(kind, &stream) else {
+                    let _ = stream.shutdown(std::net::Shutdown::Both);
+                    continue;
+                };
                 let s = Arc::clone(shared);
-                thread::spawn(move || match kind {
-                    Kind::Rtde => serve_rtde(stream, &s),
-                    Kind::Dashboard => serve_dashboard(stream, &s),
-                    // Both take scripts and stream the state; only the primary gets the robot
-                    // messages, as on a real controller.
-                    Kind::Secondary => serve_secondary(stream, &s, false, true),
-                    Kind::Primary => serve_secondary(stream, &s, true, true),
-                    // The real-time interface takes scripts as the others do (ur_rtde sends
-                    // its control script there); its own 125/500 Hz state package is not
-                    // streamed (docs/ur-setup.md).
-                    Kind::Realtime => serve_secondary(stream, &s, false, false),
+                thread::spawn(move || {
+                    serve(kind, stream, &s, &activity);
+                    activity
+                        .closed
+                        .store(true, std::sync::atomic::Ordering::Relaxed);
                 });
             }
             Err(e) if e.kind() == io::ErrorKind::WouldBlock => {
@@ -115,8 +202,38 @@ pub(super) fn accept_loop(listener: &TcpListener, kind: Kind, shared: &Arc<Share
     }
 }
 
+fn serve(kind: Kind, stream: TcpStream, s: &Arc<Shared>, activity: &Activity) {
+    match kind {
+        Kind::Rtde => serve_rtde(stream, s, activity),
+        Kind::Dashboard => serve_dashboard(stream, s, activity),
+        // Both take scripts and stream the state; only the primary gets the robot
+        // messages, as on a real controller.
+        Kind::Secondary => serve_secondary(stream, s, false, true, activity),
+        Kind::Primary => serve_secondary(stream, s, true, true, activity),
+        // The real-time interface takes scripts as the others do (ur_rtde sends
+        // its control script there); its own 125/500 Hz state package is not
+        // streamed (docs/ur-setup.md).
+        Kind::Realtime => serve_secondary(stream, s, false, false, activity),
+    }
+}
+
+/// The longest list of field names an RTDE setup may carry, bytes ("There is a maximum limit
+/// of 2048 bytes to represent the list of inputs/outputs field names": UR's RTDE manual).
+pub const MAX_RECIPE_NAMES: usize = 2048;
+
+/// Whether an output recipe of `names` is over RTDE's limits: the names' bytes, or a data
+/// package (3-byte header, recipe id, the fields) over 65,535 bytes.
+fn output_recipe_too_big(names: &[String]) -> bool {
+    let name_bytes = names.iter().map(String::len).sum::<usize>() + names.len().saturating_sub(1);
+    let payload: usize = names
+        .iter()
+        .map(|n| known_field_type(n).map_or(0, |t| t.size()))
+        .sum();
+    name_bytes > MAX_RECIPE_NAMES || payload + 4 > usize::from(u16::MAX)
+}
+
 /// One RTDE client connection.
-fn serve_rtde(mut stream: TcpStream, shared: &Arc<Shared>) {
+fn serve_rtde(mut stream: TcpStream, shared: &Arc<Shared>, activity: &Activity) {
     let id = shared
         .next_session
         .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
@@ -150,7 +267,10 @@ fn serve_rtde(mut stream: TcpStream, shared: &Arc<Shared>) {
     let mut output_refused = false;
     while !shared.stopping() {
         let bytes = match frames.read_package(&mut stream, Instant::now() + POLL, "request", POLL) {
-            Ok(b) => b,
+            Ok(b) => {
+                activity.touch();
+                b
+            }
             Err(RtdeError::Timeout { .. }) => continue,
             Err(RtdeError::Decode(_)) => continue,
             Err(_) => break,
@@ -211,6 +331,29 @@ fn serve_rtde(mut stream: TcpStream, shared: &Arc<Shared>) {
                 st.log.push(format!(
                     "output setup at {f} Hz refused: the real-time rate is {} Hz",
                     shared.rate_hz
+                ));
+                output_refused = true;
+                if let Some(s) = st.sessions.iter_mut().find(|s| s.id == id) {
+                    s.output = None;
+                }
+                let types = variables
+                    .iter()
+                    .map(|n| known_field_type(n).map_or(FieldType::NotFound, FieldType::Type))
+                    .collect();
+                Some(ControllerPackage::SetupOutputs {
+                    recipe_id: Some(0),
+                    types,
+                })
+            }
+            // A recipe whose names take more than the 2048 bytes RTDE allows, or whose data
+            // package would not fit RTDE's 16-bit package size, is refused as a refused
+            // frequency is (recipe id 0).
+            ClientPackage::SetupOutputs { variables, .. } if output_recipe_too_big(&variables) => {
+                st.log.push(format!(
+                    "output setup of {} fields refused: over RTDE's limits (2048 bytes of \
+                     names, {} bytes a package)",
+                    variables.len(),
+                    u16::MAX
                 ));
                 output_refused = true;
                 if let Some(s) = st.sessions.iter_mut().find(|s| s.id == id) {
@@ -332,6 +475,7 @@ fn serve_rtde(mut stream: TcpStream, shared: &Arc<Shared>) {
                 let ok = match s {
                     Some(s) if s.output.is_some() => {
                         s.started = true;
+                        activity.set_streaming(true);
                         true
                     }
                     _ => false,
@@ -339,6 +483,7 @@ fn serve_rtde(mut stream: TcpStream, shared: &Arc<Shared>) {
                 Some(ControllerPackage::StartAccepted(ok))
             }
             ClientPackage::Pause => {
+                activity.set_streaming(false);
                 if let Some(s) = st.sessions.iter_mut().find(|s| s.id == id) {
                     s.started = false;
                 }
@@ -461,7 +606,7 @@ impl Drop for ConnectionGuard {
 }
 
 /// One Dashboard Server connection: a greeting, then one reply line per command line.
-fn serve_dashboard(mut stream: TcpStream, shared: &Arc<Shared>) {
+fn serve_dashboard(mut stream: TcpStream, shared: &Arc<Shared>, activity: &Activity) {
     let _guard = keep_stream(shared, &stream, None);
     let _ = stream.set_write_timeout(Some(Duration::from_secs(2)));
     if stream
@@ -472,7 +617,12 @@ fn serve_dashboard(mut stream: TcpStream, shared: &Arc<Shared>) {
     }
     let mut buf = Vec::new();
     while !shared.stopping() {
-        match read_some(&mut stream, &mut buf) {
+        let before = buf.len();
+        let read = read_some(&mut stream, &mut buf);
+        if buf.len() > before {
+            activity.touch();
+        }
+        match read {
             Ok(true) => {}
             _ => break,
         }
@@ -521,7 +671,13 @@ const BUILD_DATE: &str = "22-03-2022, 10:00:00";
 /// the primary connections). A text is bounded in size and in the time it may take to
 /// arrive. A client that reads nothing for long enough
 /// to fill its socket's buffers is dropped after a 2 s write timeout.
-fn serve_secondary(mut stream: TcpStream, shared: &Arc<Shared>, primary: bool, stream_state: bool) {
+fn serve_secondary(
+    mut stream: TcpStream,
+    shared: &Arc<Shared>,
+    primary: bool,
+    stream_state: bool,
+    activity: &Activity,
+) {
     let (outbox, inbox) = sync_channel::<Vec<u8>>(64);
     let _guard = keep_stream(shared, &stream, primary.then_some(outbox));
     let _ = stream.set_write_timeout(Some(Duration::from_secs(2)));
@@ -543,6 +699,9 @@ fn serve_secondary(mut stream: TcpStream, shared: &Arc<Shared>, primary: bool, s
     while open && !shared.stopping() {
         let before = buf.len();
         open = matches!(read_some(&mut stream, &mut buf), Ok(true));
+        if buf.len() > before {
+            activity.touch();
+        }
         // A long program arrives in many reads: it is looked at again only when an `end` in
         // the first column may have come (or the client left), not on every read.
         let arrived_end = buf[before.saturating_sub(4)..]

@@ -5,6 +5,7 @@ mod arm;
 mod client;
 mod codec;
 mod dashboard;
+mod limits;
 mod link;
 mod procedures;
 mod registers;
