@@ -75,6 +75,10 @@ impl Model {
                 self.faults.y_beam_turned_deg = deg;
                 vec![Effect::Worker(Command::SetFaults(self.faults))]
             }
+            Intent::SetSafety(status) => {
+                self.faults.safety = status;
+                vec![Effect::Worker(Command::SetFaults(self.faults))]
+            }
             // Settings.
             Intent::SetCalibrationKind(kind) => {
                 self.calibration_kind = kind;

@@ -368,6 +368,8 @@ pub enum Intent {
     TurnPin(PinAttitude),
     /// Turn the virtual cell's Y beam in the beam plane by this many degrees.
     SetBeamTurn(f64),
+    /// Put the virtual cell's safety system in this state (the trainer's fault panel).
+    SetSafety(crate::robot::SafetyStatus),
     StartCalibration,
     Stop,
     AcceptResult,

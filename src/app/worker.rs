@@ -985,6 +985,11 @@ fn blocked(wiring: SensorWiring, sample: &Sample) -> [bool; 2] {
 }
 
 fn apply_receiver_faults(link: &mut SimLink, faults: InjectedFaults) {
+    // The trainer's safety state: only a change acts (a protective stop the cell raised
+    // itself stays until the trainer picks a state).
+    if link.safety_status() != faults.safety {
+        link.set_safety(faults.safety);
+    }
     link.set_dirty_lens(Beam::X, faults.dirty_lens[0]);
     link.set_dirty_lens(Beam::Y, faults.dirty_lens[1]);
     let turn = faults.y_beam_turned_deg;

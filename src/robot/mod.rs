@@ -64,10 +64,11 @@ impl std::fmt::Display for RobotMode {
 
 /// The safety controller's verdict (UR's safety status, the states a technician must tell
 /// apart: each has its own cause and its own way out).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum SafetyStatus {
     /// No safety event: motions are accepted.
+    #[default]
     Normal,
     /// The reduced safety limits apply: motions are accepted (the robot may run slower).
     Reduced,
@@ -88,6 +89,19 @@ pub enum SafetyStatus {
 }
 
 impl SafetyStatus {
+    /// Every state, normal first.
+    pub const ALL: [SafetyStatus; 9] = [
+        SafetyStatus::Normal,
+        SafetyStatus::Reduced,
+        SafetyStatus::ProtectiveStop,
+        SafetyStatus::SafeguardStop,
+        SafetyStatus::EmergencyStop,
+        SafetyStatus::SystemEmergencyStop,
+        SafetyStatus::Recovery,
+        SafetyStatus::Violation,
+        SafetyStatus::Fault,
+    ];
+
     /// Whether the robot accepts motions in this state (normal and reduced).
     pub fn allows_motion(self) -> bool {
         matches!(self, SafetyStatus::Normal | SafetyStatus::Reduced)

@@ -401,6 +401,20 @@ impl SimLink {
         self.safety = SafetyStatus::ProtectiveStop;
     }
 
+    /// The safety system's state now.
+    pub fn safety_status(&self) -> SafetyStatus {
+        self.safety
+    }
+
+    /// The safety system's state, as a trainer sets it: a stop decelerates the robot and
+    /// refuses motions until the state is normal (or reduced) again.
+    pub fn set_safety(&mut self, status: SafetyStatus) {
+        if !status.allows_motion() && self.safety.allows_motion() {
+            self.executor.stop();
+        }
+        self.safety = status;
+    }
+
     /// Unlocks a protective stop (on the teach pendant, in reality).
     pub fn unlock_protective_stop(&mut self) {
         if self.safety == SafetyStatus::ProtectiveStop {
@@ -559,7 +573,7 @@ fn index(beam: Beam) -> usize {
 impl RobotLink for SimLink {
     fn send(&mut self, motion: Motion) -> Result<MotionId, LinkError> {
         self.check_link()?;
-        if self.safety != SafetyStatus::Normal {
+        if !self.safety.allows_motion() {
             return Err(LinkError::SafetyStop {
                 status: self.safety,
             });

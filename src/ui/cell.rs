@@ -186,6 +186,28 @@ pub fn view(ui: &mut Ui, model: &Model, intents: &mut Vec<Intent>) {
     if model.faults.y_beam_turned_deg != 0.0 {
         ui.label("A turned beam moves the crossing: commission the sensor again to see ε change.");
     }
+    let mut safety = model.faults.safety;
+    ui.horizontal(|ui| {
+        let label = ui.label("Safety system");
+        egui::ComboBox::from_id_salt("trainer-safety")
+            .selected_text(safety.to_string())
+            .show_ui(ui, |ui| {
+                for s in crate::robot::SafetyStatus::ALL {
+                    ui.selectable_value(&mut safety, s, s.to_string());
+                }
+            })
+            .response
+            .labelled_by(label.id);
+    });
+    if safety != model.faults.safety {
+        intents.push(Intent::SetSafety(safety));
+    }
+    if !model.faults.safety.allows_motion() {
+        ui.label(format!(
+            "The robot is held: {}. Set the safety system to normal to clear it.",
+            model.faults.safety.remedy()
+        ));
+    }
 }
 
 fn labelled_drag(ui: &mut Ui, label: &str, value: &mut f64, speed: f64, suffix: &str) -> bool {

@@ -480,35 +480,44 @@ mod tests {
 
     #[test]
     fn sub_package_sizes_follow_the_claimed_version() {
+        // The first five differ by version; the kinematics info (5), configuration data (6),
+        // force mode data (7) and additional info (8) follow in every one: URCL's parsers
+        // read 24 + 4 × 48 + 4, 96 + 96 + 40 + 192 + 16 + 4, 48 + 8, and 3 + 1 bytes.
+        let tail = [(5, 225), (6, 449), (7, 61), (8, 9)];
+        let with_tail = |head: [(u8, usize); 5]| {
+            let mut v = head.to_vec();
+            v.extend(tail);
+            v
+        };
         // 5.x as the URSim 5.8 dump in UR's Client Library: 47, 251, 101, 75, 37.
         let e = robot_state(&state(0), Layout::of(&version(5, 11)));
         assert_eq!(
             sizes(&e),
-            vec![(0, 47), (1, 251), (4, 101), (3, 75), (2, 37)]
+            with_tail([(0, 47), (1, 251), (4, 101), (3, 75), (2, 37)])
         );
         // CB3 3.15 (3.10 and later): 47 and 75 too.
         let cb3 = robot_state(&state(0), Layout::of(&version(3, 15)));
         assert_eq!(
             sizes(&cb3),
-            vec![(0, 47), (1, 251), (4, 101), (3, 75), (2, 37)]
+            with_tail([(0, 47), (1, 251), (4, 101), (3, 75), (2, 37)])
         );
         // 3.5 to 3.9: the masterboard data has no reserved byte yet.
         let v38 = robot_state(&state(0), Layout::of(&version(3, 8)));
         assert_eq!(
             sizes(&v38),
-            vec![(0, 47), (1, 251), (4, 101), (3, 74), (2, 37)]
+            with_tail([(0, 47), (1, 251), (4, 101), (3, 74), (2, 37)])
         );
         // 3.2 to 3.4: 46 bytes of robot mode data (python-urx tells 3.2 by it).
         let v34 = robot_state(&state(0), Layout::of(&version(3, 4)));
         assert_eq!(
             sizes(&v34),
-            vec![(0, 46), (1, 251), (4, 101), (3, 74), (2, 37)]
+            with_tail([(0, 46), (1, 251), (4, 101), (3, 74), (2, 37)])
         );
         // 3.0 and 3.1: 38 bytes, no TCP offset, no mode inputs.
         let v31 = robot_state(&state(0), Layout::of(&version(3, 1)));
         assert_eq!(
             sizes(&v31),
-            vec![(0, 38), (1, 251), (4, 53), (3, 72), (2, 37)]
+            with_tail([(0, 38), (1, 251), (4, 53), (3, 72), (2, 37)])
         );
     }
 

@@ -80,4 +80,6 @@ pub struct InjectedFaults {
     pub dirty_lens: [bool; 2],
     /// The Y beam turned in the beam plane (the sensor knocked), degrees; zero: aligned.
     pub y_beam_turned_deg: f64,
+    /// The robot's safety system (a safeguard opened, an emergency stop pressed, ...).
+    pub safety: crate::robot::SafetyStatus,
 }

@@ -206,3 +206,35 @@ fn local_control_refuses_remote_commands_and_the_link_says_so() {
     let err = UrLink::connect("127.0.0.1", &o).err().expect("refused");
     assert!(err.to_string().contains("not in remote control"), "{err}");
 }
+
+/// The trainer's fault panel in the app puts the virtual cell's safety system in any state:
+/// the model hands it to the worker with the other faults, and the cell then holds the robot
+/// (motions refused with the state's remedy) until it is normal again; reduced mode moves.
+#[test]
+fn the_trainers_fault_panel_reaches_every_safety_state_of_the_virtual_cell() {
+    use tcfcal::app::{Command, Effect, Intent, Model};
+    let mut model = Model::new();
+    let effects = model.on_intent(Intent::SetSafety(SafetyStatus::SafeguardStop));
+    match effects.as_slice() {
+        [Effect::Worker(Command::SetFaults(f))] => {
+            assert_eq!(f.safety, SafetyStatus::SafeguardStop)
+        }
+        other => panic!("{other:?}"),
+    }
+    for status in SafetyStatus::ALL {
+        let mut cell = tcfcal::sim::SimLink::from_scenario("ur10e-nominal", 1).expect("cell");
+        cell.set_safety(status);
+        let mut samples = Vec::new();
+        cell.poll(&mut samples).expect("poll");
+        assert_eq!(samples.last().expect("sample").safety, status);
+        match cell.send(step()) {
+            Ok(_) => assert!(status.allows_motion(), "{status} moved"),
+            Err(e) => {
+                assert!(!status.allows_motion(), "{status}: {e}");
+                assert!(e.to_string().contains(status.remedy()), "{e}");
+            }
+        }
+        cell.set_safety(SafetyStatus::Normal);
+        cell.send(step()).expect("normal again: motions run");
+    }
+}
