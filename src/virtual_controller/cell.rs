@@ -41,6 +41,12 @@ pub struct ArmJoints {
     pub target_speed: Joints,
 }
 
+/// The joints are worked out at most this often, s of controller time.
+const JOINT_PERIOD_S: f64 = 0.002;
+
+/// ... and while no client streams them.
+const JOINT_PERIOD_IDLE_S: f64 = 0.1;
+
 /// How many samples' joints are kept.
 const RECENT: usize = 16;
 
@@ -70,6 +76,10 @@ pub struct VirtualCell {
     target_pose_then: Option<Isometry3<f64>>,
     /// Simulated time of the latest tick, s.
     time_s: f64,
+    /// ... and of the joints' latest update.
+    joints_time_s: f64,
+    /// A client streams joint fields: the joints are worked out at the full rate.
+    joints_streamed: bool,
 }
 
 impl VirtualCell {
@@ -138,6 +148,8 @@ impl VirtualCell {
             })?;
         Ok(VirtualCell {
             time_s: link.time_s(),
+            joints_time_s: link.time_s(),
+            joints_streamed: false,
             link,
             cb3,
             rate_hz,
@@ -169,6 +181,11 @@ impl VirtualCell {
     /// The cell's time at its latest tick, s (the controller's clock).
     pub fn time_s(&self) -> f64 {
         self.time_s
+    }
+
+    /// Whether a client streams joint fields (the joints are then worked out every 2 ms).
+    pub fn set_joints_streamed(&mut self, streamed: bool) {
+        self.joints_streamed = streamed;
     }
 
     /// The joints as of the latest tick.
@@ -238,8 +255,21 @@ impl VirtualCell {
     /// joints before (the arm moves continuously; the motions were checked to stay clear of
     /// singularities and limits when they were sent).
     fn follow_joints(&mut self, sample: &Sample) {
-        let dt = sample.time_s - self.time_s;
+        // Worked out every 2 ms of controller time while a client streams joint fields (a
+        // real controller's 500 Hz; a faster cell, the 10 kHz `ideal` one, keeps its latest
+        // 2 ms step's in between), else every 100 ms (the state stream's 10 Hz): the inverse
+        // kinematics costs, and the tracking of the nearest solution needs no more.
         self.time_s = sample.time_s;
+        let dt = sample.time_s - self.joints_time_s;
+        let period = if self.joints_streamed {
+            JOINT_PERIOD_S
+        } else {
+            JOINT_PERIOD_IDLE_S
+        };
+        if dt < period - 1e-9 {
+            return;
+        }
+        self.joints_time_s = sample.time_s;
         let before = self.joints;
         let actual = self
             .arm
@@ -391,6 +421,7 @@ mod tests {
     #[test]
     fn the_joints_put_the_flange_where_each_sample_has_it() {
         let mut cell = VirtualCell::new("ur10e-nominal", 1, 1000.0).expect("cell");
+        cell.set_joints_streamed(true);
         let start = cell.start_pose();
         let to = Isometry3::from_parts(
             (start.translation.vector + nalgebra::Vector3::new(30.0, 20.0, -40.0)).into(),
@@ -420,5 +451,39 @@ mod tests {
             }
         }
         assert!(checked >= 300);
+    }
+}
+
+#[cfg(test)]
+mod cost {
+    use super::*;
+
+    #[test]
+    #[ignore = "a measurement: cargo test --lib cell_tick_cost -- --ignored --nocapture"]
+    fn cell_tick_cost() {
+        let scenario = Scenario::load("ideal").unwrap();
+        let mut bare = SimLink::new(&scenario, 1)
+            .unwrap()
+            .with_pacing(Pacing::FastForward { chunk_s: 1e-4 })
+            .unwrap();
+        let mut cell = VirtualCell::new("ideal", 1, 1e6).unwrap();
+        let n = 20_000;
+        let t = Instant::now();
+        let mut out = Vec::new();
+        for _ in 0..n {
+            out.clear();
+            bare.poll(&mut out).unwrap();
+        }
+        let bare_s = t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        let mut ticks = 0;
+        while ticks < n {
+            out.clear();
+            if cell.tick(&mut out).unwrap() {
+                ticks += 1;
+            }
+        }
+        let cell_s = t.elapsed().as_secs_f64();
+        println!("bare {bare_s:.3} s, cell {cell_s:.3} s for {n} ticks");
     }
 }

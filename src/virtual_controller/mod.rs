@@ -2,8 +2,8 @@
 //! clock, so `UrLink` (or any RTDE client, such as SDU's ur_rtde) can be tested without a robot.
 //!
 //! - RTDE (default port 30004): protocol versions 1 and 2, the controller version (5.x for an
-//!   e-Series scenario, 3.x for a CB3 one), output recipes of every field in
-//!   [`known_field_type`](crate::ur::rtde::recipe::known_field_type) with UR's types and
+//!   e-Series scenario, 3.x for a CB3 one), output recipes of every field of UR's table
+//!   ([`rtde_fields`]) with UR's types and
 //!   `NOT_FOUND` for any other name, input recipes of the general-purpose registers and of
 //!   the standard inputs (digital outputs, speed slider, analog outputs; `IN_USE` when
 //!   another client writes them), data at the scenario's rate (500 Hz e-Series, 125 Hz CB3)
@@ -32,6 +32,7 @@ mod dashboard_server;
 pub mod kinematics;
 mod programs;
 pub mod registers;
+pub mod rtde_fields;
 pub mod safety;
 pub mod secondary_stream;
 mod servers;
@@ -765,6 +766,18 @@ fn run_cell(shared: &Shared) {
         }
         let st = &mut *st;
         watchdog(st);
+        let joints_streamed = st.sessions.iter().any(|s| {
+            s.started
+                && s.output.as_ref().is_some_and(|r| {
+                    r.fields.iter().any(|(n, _)| {
+                        matches!(
+                            n.as_str(),
+                            "actual_q" | "target_q" | "actual_qd" | "target_qd"
+                        )
+                    })
+                })
+        });
+        st.cell.set_joints_streamed(joints_streamed);
         // Every due tick in turn, the program stepped after each (see `VirtualCell::tick`).
         behind = true;
         for _ in 0..TICKS_PER_HOLD {
@@ -1171,7 +1184,7 @@ impl FieldContext {
         }
     }
 
-    /// The value of output field `name` of type `data_type` (from `known_field_type`).
+    /// The value of output field `name` of type `data_type` (from [`rtde_fields`]).
     fn value(&self, name: &str, data_type: DataType) -> Value {
         let v = match name {
             "timestamp" => Value::Double(self.sample.time_s),
@@ -1198,6 +1211,20 @@ impl FieldContext {
             "actual_joint_voltage" => Value::Vector6d([48.0; 6]),
             "actual_tool_accelerometer" => Value::Vector3d([0.0, 0.0, 9.81]),
             "actual_execution_time" => Value::Double(0.4),
+            "actual_configurable_digital_input_bits" => {
+                Value::Uint64(u64::from(self.sample.inputs.0 >> 8 & 0xff))
+            }
+            "actual_configurable_digital_output_bits" => {
+                Value::Uint64(u64::from(self.digital_outputs >> 8 & 0xff))
+            }
+            "tool_output_voltage" => Value::Int32(24),
+            "tool_temperature" => Value::Double(30.0),
+            "io_current" => Value::Double(0.1),
+            "target_gravity" => Value::Vector3d([0.0, 0.0, -9.82]),
+            "input_bit_registers0_to_31" => Value::Uint32(bits(&self.input_bit[0..32])),
+            "input_bit_registers32_to_63" => Value::Uint32(bits(&self.input_bit[32..64])),
+            "output_bit_registers0_to_31" => Value::Uint32(bits(&self.output_bit[0..32])),
+            "output_bit_registers32_to_63" => Value::Uint32(bits(&self.output_bit[32..64])),
             _ => match register(name) {
                 Some((true, 'i', n)) => Value::Int32(self.input_int[n]),
                 Some((true, 'd', n)) => Value::Double(self.input_double[n]),
@@ -1214,6 +1241,15 @@ impl FieldContext {
             zero(data_type)
         }
     }
+}
+
+/// Boolean registers as the bits of a word (register n is bit n).
+fn bits(registers: &[bool]) -> u32 {
+    registers
+        .iter()
+        .enumerate()
+        .filter(|(_, b)| **b)
+        .fold(0, |w, (i, _)| w | 1 << i)
 }
 
 /// A register's side (true = input), kind letter (`i`, `d`, `b`) and number.

@@ -13,7 +13,9 @@ use crate::ur::rtde::client::{FrameReader, RtdeError};
 use crate::ur::rtde::codec::{
     ClientPackage, ControllerPackage, DataType, DecodeError, FieldType, ProtocolVersion,
 };
-use crate::ur::rtde::recipe::{Field, Recipe, known_field_type};
+use crate::ur::rtde::recipe::{Field, Recipe};
+
+use super::rtde_fields;
 
 use super::dashboard_server;
 use super::secondary_stream::{self, Layout, STATE_PERIOD};
@@ -227,7 +229,7 @@ fn output_recipe_too_big(names: &[String]) -> bool {
     let name_bytes = names.iter().map(String::len).sum::<usize>() + names.len().saturating_sub(1);
     let payload: usize = names
         .iter()
-        .map(|n| known_field_type(n).map_or(0, |t| t.size()))
+        .map(|n| rtde_fields::output_type(n).map_or(0, |t| t.size()))
         .sum();
     name_bytes > MAX_RECIPE_NAMES || payload + 4 > usize::from(u16::MAX)
 }
@@ -338,7 +340,9 @@ fn serve_rtde(mut stream: TcpStream, shared: &Arc<Shared>, activity: &Activity) 
                 }
                 let types = variables
                     .iter()
-                    .map(|n| known_field_type(n).map_or(FieldType::NotFound, FieldType::Type))
+                    .map(|n| {
+                        rtde_fields::output_type(n).map_or(FieldType::NotFound, FieldType::Type)
+                    })
                     .collect();
                 Some(ControllerPackage::SetupOutputs {
                     recipe_id: Some(0),
@@ -361,7 +365,9 @@ fn serve_rtde(mut stream: TcpStream, shared: &Arc<Shared>, activity: &Activity) 
                 }
                 let types = variables
                     .iter()
-                    .map(|n| known_field_type(n).map_or(FieldType::NotFound, FieldType::Type))
+                    .map(|n| {
+                        rtde_fields::output_type(n).map_or(FieldType::NotFound, FieldType::Type)
+                    })
                     .collect();
                 Some(ControllerPackage::SetupOutputs {
                     recipe_id: Some(0),
@@ -374,7 +380,7 @@ fn serve_rtde(mut stream: TcpStream, shared: &Arc<Shared>, activity: &Activity) 
             } => {
                 let types: Vec<FieldType> = variables
                     .iter()
-                    .map(|n| match known_field_type(n) {
+                    .map(|n| match rtde_fields::output_type(n) {
                         Some(t)
                             if !shared.missing_outputs.contains(n)
                                 && has_output(&shared.software, n) =>
@@ -419,7 +425,7 @@ fn serve_rtde(mut stream: TcpStream, shared: &Arc<Shared>, activity: &Activity) 
                             .map(|(_, t)| *t);
                         let known = standard.or_else(|| {
                             n.starts_with("input_")
-                                .then(|| known_field_type(n))
+                                .then(|| rtde_fields::input_type(n))
                                 .flatten()
                                 .filter(|_| {
                                     register(n).is_some() && has_output(&shared.software, n)

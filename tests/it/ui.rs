@@ -930,6 +930,7 @@ fn the_virtual_cells_faults_come_back_with_the_autosave_and_act_on_connect() {
         }),
         dirty_lens: [true, false],
         y_beam_turned_deg: 0.0,
+        safety: tcfcal::robot::SafetyStatus::Normal,
     };
     tcfcal::session::SessionFile::from_model(&model)
         .write(&autosave)

@@ -107,3 +107,51 @@ fn the_real_time_interface_takes_programs() {
     r.read_line(&mut line).expect("reply");
     assert_eq!(line.trim_end(), "PLAYING on_30003");
 }
+
+/// The fields of UR's table that clients' stock recipes ask for (URCL's default output recipe
+/// has eight `tool_*` fields; UR's record.py configuration `joint_position_deviation_ratio` and
+/// more) set up with UR's types and stream.
+#[test]
+fn clients_stock_recipes_set_up() {
+    use tcfcal::ur::rtde::codec::DataType;
+    let c =
+        VirtualController::start(&ControllerOptions::for_tests("ur10e-nominal", 1)).expect("start");
+    let mut client = RtdeClient::connect(c.addrs().rtde, TIMEOUT).expect("connect");
+    let names: Vec<String> = [
+        "timestamp",
+        "tool_mode",
+        "tool_analog_input_types",
+        "tool_analog_input0",
+        "tool_analog_input1",
+        "tool_output_voltage",
+        "tool_output_current",
+        "tool_temperature",
+        "tool_output_mode",
+        "joint_position_deviation_ratio",
+        "collision_detection_ratio",
+        "actual_current_as_torque",
+        "target_TCP_acceleration",
+        "control_step",
+        "output_bit_registers0_to_31",
+    ]
+    .map(String::from)
+    .to_vec();
+    let recipe = client
+        .setup_outputs(125.0, &names)
+        .expect("all found")
+        .clone();
+    let ty = |n: &str| {
+        recipe
+            .fields
+            .iter()
+            .find(|f| f.name == n)
+            .map(|f| f.data_type)
+    };
+    // UR's RTDE guide's types.
+    assert_eq!(ty("tool_output_voltage"), Some(DataType::Int32));
+    assert_eq!(ty("tool_output_mode"), Some(DataType::Uint8));
+    assert_eq!(ty("control_step"), Some(DataType::Uint64));
+    assert_eq!(ty("output_bit_registers0_to_31"), Some(DataType::Uint32));
+    client.start().expect("start");
+    client.receive().expect("a data package of that recipe");
+}
