@@ -766,16 +766,16 @@ fn run_cell(shared: &Shared) {
         }
         let st = &mut *st;
         watchdog(st);
+        // From the output setup on, so that the first data package has fresh joints.
         let joints_streamed = st.sessions.iter().any(|s| {
-            s.started
-                && s.output.as_ref().is_some_and(|r| {
-                    r.fields.iter().any(|(n, _)| {
-                        matches!(
-                            n.as_str(),
-                            "actual_q" | "target_q" | "actual_qd" | "target_qd"
-                        )
-                    })
+            s.output.as_ref().is_some_and(|r| {
+                r.fields.iter().any(|(n, _)| {
+                    matches!(
+                        n.as_str(),
+                        "actual_q" | "target_q" | "actual_qd" | "target_qd"
+                    )
                 })
+            })
         });
         st.cell.set_joints_streamed(joints_streamed);
         // Every due tick in turn, the program stepped after each (see `VirtualCell::tick`).

@@ -399,6 +399,18 @@ fn serve_rtde(mut stream: TcpStream, shared: &Arc<Shared>, activity: &Activity) 
                     _ => 1,
                 };
                 let recipe_id = (version == ProtocolVersion::V2).then_some(1);
+                // Joints streamed from the first package on (the cell works them out at the
+                // full rate from its next tick; the real-time loop keeps this up to date).
+                if all_found
+                    && variables.iter().any(|n| {
+                        matches!(
+                            n.as_str(),
+                            "actual_q" | "target_q" | "actual_qd" | "target_qd"
+                        )
+                    })
+                {
+                    st.cell.set_joints_streamed(true);
+                }
                 if let Some(s) = st.sessions.iter_mut().find(|s| s.id == id) {
                     s.output = all_found.then(|| OutputRecipe {
                         id: recipe_id,

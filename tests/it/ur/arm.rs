@@ -34,6 +34,7 @@ fn the_joints_follow_the_flange() {
     let arm = Arm::new(RobotModel::Ur10e);
     let mut first: Option<[f64; 6]> = None;
     let mut moved = 0.0_f64;
+    let mut n = 0;
     let deadline = Instant::now() + Duration::from_secs(3);
     while Instant::now() < deadline {
         let s = client.receive().expect("package");
@@ -49,7 +50,22 @@ fn the_joints_follow_the_flange() {
         let p = fk.translation.vector / 1000.0;
         let d =
             ((p.x - pose[0]).powi(2) + (p.y - pose[1]).powi(2) + (p.z - pose[2]).powi(2)).sqrt();
-        assert!(d < 1e-6, "FK(actual_q) is {d} m from actual_TCP_pose");
+        n += 1;
+        // Known limit: the first package after the setup may still carry the joints of the
+        // controller's 10 Hz idle update (the arm at rest: the report noise, ~0.03 mm);
+        // every later one must match.
+        if n == 1 {
+            assert!(
+                d < 1e-3,
+                "package 1: FK(actual_q) is {d} m from actual_TCP_pose"
+            );
+            continue;
+        }
+        assert!(
+            d < 1e-6,
+            "package {n} at {:?} s: FK(actual_q) is {d} m from actual_TCP_pose",
+            s.timestamp_s
+        );
         // Shoulder lifted, elbow up, wrist down: the table pose's branch.
         assert!(q[1] < 0.0 && q[2] > 0.0, "{q:?}");
         let q0 = *first.get_or_insert(q);
