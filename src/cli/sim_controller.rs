@@ -6,7 +6,9 @@ use std::time::{Duration, Instant};
 
 use super::Failure;
 use crate::sim::Mounted;
-use crate::virtual_controller::{ControllerError, ControllerOptions, VirtualController};
+use crate::virtual_controller::{
+    ControllerError, ControllerOptions, SafetyEvent, VirtualController,
+};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -32,6 +34,10 @@ pub struct Args {
     /// runtime error), as on a real controller; scripts are taken there too (0: any free port)
     #[arg(long, default_value_t = crate::ur::PRIMARY_PORT)]
     primary_port: u16,
+    /// Real-time interface port: scripts are taken there too (ur_rtde sends its control
+    /// script to it); its state package is not streamed (0: any free port)
+    #[arg(long, default_value_t = crate::virtual_controller::REALTIME_PORT)]
+    realtime_port: u16,
     /// Stop after this many seconds (default: run until Ctrl-C)
     #[arg(long, allow_negative_numbers = true)]
     duration_s: Option<f64>,
@@ -49,13 +55,33 @@ pub struct Args {
     /// commands by version
     #[arg(long)]
     controller_version: Option<String>,
+    /// The arm: UR3, UR5, UR10 (CB3 scenario) or UR3e, UR5e, UR10e, UR16e (e-Series; default
+    /// UR10 / UR10e); its kinematics give the joints and the reach
+    #[arg(long, value_parser = parse_robot_model)]
+    robot_model: Option<crate::virtual_controller::kinematics::RobotModel>,
+}
+
+fn parse_robot_model(
+    text: &str,
+) -> Result<crate::virtual_controller::kinematics::RobotModel, String> {
+    use crate::virtual_controller::kinematics::RobotModel;
+    RobotModel::from_name(text).ok_or_else(|| {
+        let names: Vec<&str> = RobotModel::ALL.iter().map(|m| m.name()).collect();
+        format!("no robot model {text:?}: one of {}", names.join(", "))
+    })
 }
 
 /// The trainer's console on standard input: what a person does by hand at the cell.
 const CONSOLE_HELP: &str = "console commands (one per line on standard input):
   mount pin | mount tool     put the calibration pin or the tool on the flange
   fault SPEC | fault none    bend the tool (offset=x:y,tilt=deg,azimuth=deg,length=mm) or repair it
-  stations FILE              jog the pin near A, B, C, D and write their poses to FILE";
+  stations FILE              jog the pin near A, B, C, D and write their poses to FILE
+  protective stop            the safety system stops the arm (unlock 5 s later)
+  safeguard stop | safeguard reset   a safeguard (door, light curtain) opens / is reset
+  estop | system estop | estop release   the pendant's / the cell's emergency stop
+  reduced on | reduced off   the reduced safety limits apply / no longer
+  violation | safety fault   the safety system stops and powers off the arm (restart safety)
+  remote on | remote off     the pendant's Remote/Local switch (e-Series)";
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 enum OnFlange {
@@ -67,9 +93,10 @@ enum OnFlange {
 const MAX_DURATION_S: f64 = 365.0 * 24.0 * 3600.0;
 
 pub fn run(args: &Args) -> Result<(), Failure> {
-    if !(args.speed_factor.is_finite() && args.speed_factor > 0.0 && args.speed_factor <= 50.0) {
+    let (lo, hi) = crate::virtual_controller::SPEED_FACTOR_RANGE;
+    if !(args.speed_factor >= lo && args.speed_factor <= hi) {
         return Err(Failure::BadInput(format!(
-            "--speed-factor must be between 0 and 50, got {}",
+            "--speed-factor must be {lo} to {hi} (1 = real time), got {}",
             args.speed_factor
         )));
     }
@@ -97,6 +124,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         dashboard_port: args.dashboard_port,
         secondary_port: args.secondary_port,
         primary_port: args.primary_port,
+        realtime_port: args.realtime_port,
         demo_motion: args.demo_motion,
         mounted: match args.mounted {
             OnFlange::Tool => Mounted::Tool,
@@ -105,6 +133,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         speed_factor: args.speed_factor,
         missing_outputs: Vec::new(),
         software_version: args.controller_version.clone(),
+        robot_model: args.robot_model,
     };
     let controller = VirtualController::start(&options).map_err(|e| match e {
         ControllerError::Scenario(m) => Failure::BadInput(m),
@@ -113,7 +142,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
     let a = controller.addrs();
     super::print_out(&format!(
         "tcfcal sim-controller: scenario {} (seed {}), controller {}\n  RTDE       {}\n  \
-         dashboard  {}\n  secondary  {}\n  primary    {}\n{}\n",
+         dashboard  {}\n  secondary  {}\n  primary    {}\n  real-time  {}\n{}\n",
         args.scenario,
         args.seed,
         controller.controller_version(),
@@ -121,6 +150,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         a.dashboard,
         a.secondary,
         a.primary,
+        a.realtime,
         match duration {
             Some(d) => format!("running for {:.1} s", d.as_secs_f64()),
             None => "running until Ctrl-C".to_owned(),
@@ -151,6 +181,39 @@ pub fn run(args: &Args) -> Result<(), Failure> {
     Ok(())
 }
 
+/// The safety event a console line names, and what it does in words.
+fn safety_command(line: &str) -> Option<(SafetyEvent, &'static str)> {
+    let words: Vec<String> = line
+        .split_whitespace()
+        .map(str::to_ascii_lowercase)
+        .collect();
+    let words: Vec<&str> = words.iter().map(String::as_str).collect();
+    Some(match words.as_slice() {
+        ["protective", "stop"] => (SafetyEvent::ProtectiveStop, "protective stop"),
+        ["safeguard", "stop"] => (SafetyEvent::SafeguardStop, "safeguard stop"),
+        ["safeguard", "reset"] => (SafetyEvent::SafeguardReset, "safeguard reset"),
+        ["estop"] => (
+            SafetyEvent::EmergencyStop,
+            "the pendant's emergency stop pressed",
+        ),
+        ["system", "estop"] => (
+            SafetyEvent::SystemEmergencyStop,
+            "the cell's emergency stop input open",
+        ),
+        ["estop", "release"] => (
+            SafetyEvent::EmergencyStopReleased,
+            "emergency stop released (power on and release the brakes)",
+        ),
+        ["reduced", "on"] => (SafetyEvent::Reduced(true), "reduced mode"),
+        ["reduced", "off"] => (SafetyEvent::Reduced(false), "reduced mode off"),
+        ["violation"] => (SafetyEvent::Violation, "safety violation (restart safety)"),
+        ["safety", "fault"] => (SafetyEvent::Fault, "safety fault (restart safety)"),
+        ["remote", "on"] => (SafetyEvent::RemoteControl(true), "remote control"),
+        ["remote", "off"] => (SafetyEvent::RemoteControl(false), "local control"),
+        _ => return None,
+    })
+}
+
 /// Reads console commands until standard input closes; answers on standard output.
 fn console(
     controller: &VirtualController,
@@ -163,6 +226,14 @@ fn console(
     for line in std::io::stdin().lock().lines() {
         let Ok(line) = line else { break };
         let line = line.trim();
+        if let Some((event, what)) = safety_command(line) {
+            controller.safety_event(event);
+            super::print_out(&format!(
+                "ok: {what}; safety mode {}\n",
+                controller.safety_mode().name()
+            ));
+            continue;
+        }
         let answer = match line.split_once(' ').unwrap_or((line, "")) {
             ("", _) => continue,
             ("mount", "pin") => {

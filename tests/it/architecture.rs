@@ -553,11 +553,6 @@ fn submodule_graph(module: &ModuleDir) -> BTreeMap<String, BTreeSet<String>> {
 const CYCLES_BEING_BROKEN: &[(&str, &[&str])] = &[
     // The command line's calibrate and calibrate --robot become one job (issue 20 part 2).
     ("src/cli/mod.rs", &["calibrate", "calibrate_robot"]),
-    // The interpreter and its built-ins (issue 24's interpreter work).
-    (
-        "crates/virtual-controller/src/urscript/mod.rs",
-        &["builtins", "interp"],
-    ),
 ];
 
 #[test]

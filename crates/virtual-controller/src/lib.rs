@@ -2,28 +2,30 @@
 //! clock, so `UrLink` (or any RTDE client, such as SDU's ur_rtde) can be tested without a robot.
 //!
 //! - RTDE (default port 30004): protocol versions 1 and 2, the controller version (5.x for an
-//!   e-Series scenario, 3.x for a CB3 one), output recipes of every field in
-//!   [`known_field_type`](crate::ur::rtde::recipe::known_field_type) with UR's types and
+//!   e-Series scenario, 3.x for a CB3 one), output recipes of every field of UR's table
+//!   ([`rtde_fields`]) with UR's types and
 //!   `NOT_FOUND` for any other name, input recipes of the general-purpose registers and of
 //!   the standard inputs (digital outputs, speed slider, analog outputs; `IN_USE` when
 //!   another client writes them), data at the scenario's rate (500 Hz e-Series, 125 Hz CB3)
 //!   or an integer fraction of it.
 //! - Dashboard (29999): UR's reply texts ([`crate::ur::dashboard::reply_to_line`]) and their
 //!   effects on power, brakes, protective stop and the running program.
-//! - Secondary interface (30002): takes a URScript program and runs it with the URScript
+//! - Secondary interface (30002): takes URScript programs, single-line programs and
+//!   controller commands ([`urscript::intake`], [`programs`]) and runs them with the URScript
 //!   interpreter ([`urscript`]), one controller tick at a time, its motions on the cell; a
-//!   text that does not compile is refused with a runtime-exception robot message (on the
-//!   primary interface) naming its line and column, and a runtime error stops the program
-//!   with one. It streams only what a real controller streams there (UR's guide: "only robot
+//!   text that does not compile is refused with URControl's runtime-exception robot message
+//!   (on the primary interface) naming its line and column, and a runtime error stops the
+//!   program with one. It streams only what a real controller streams there (UR's guide: "only robot
 //!   state and the Version messages"): the version message on connect, then the robot state
 //!   at 10 Hz in the layout of the software version it claims ([`secondary_stream`]).
 //! - Primary interface ([`crate::ur::PRIMARY_PORT`], 30001, always served): the same stream,
 //!   scripts taken as on the secondary, and every robot message (text, error code, key,
 //!   runtime exception), as UR's guide has it ("Robot state and messages").
 //!
-//! Not modelled: joint kinematics (joint fields are plausible constants, not a solution of the
-//! arm's kinematics), forces, currents and temperatures (constants), the read-only
-//! interfaces (30011, 30012), the real-time interface (30003). The cell itself is reached only through [`cell::VirtualCell`].
+//! The arm's joints follow its kinematics ([`kinematics`]); its safety states take their
+//! time ([`safety`]). Not modelled: forces, currents and temperatures (constants), the read-only
+//! interfaces (30011, 30012), the real-time interface's (30003) state package (it takes
+//! scripts). The cell itself is reached only through [`cell::VirtualCell`].
 #![forbid(unsafe_code)]
 
 use tcfcal_core::robot;
@@ -31,7 +33,12 @@ use tcfcal_sim as sim;
 use tcfcal_ur as ur;
 
 pub mod cell;
+mod dashboard_server;
+pub mod kinematics;
+mod programs;
 pub mod registers;
+pub mod rtde_fields;
+pub mod safety;
 pub mod secondary_stream;
 mod servers;
 pub mod urscript;
@@ -48,15 +55,29 @@ use std::time::{Duration, Instant};
 use nalgebra::{Isometry3, Translation3, Vector3};
 use thiserror::Error;
 
-use crate::robot::{Motion, MotionId, RobotMode, SafetyStatus, Sample};
+use crate::robot::{Motion, MotionId, Sample};
 use crate::sim::{GroundTruth, Mounted};
-use crate::ur::dashboard::{self, DashboardState};
+use crate::ur::dashboard;
 use crate::ur::rtde::codec::{ControllerVersion, DataType, ProtocolVersion, Value};
 use crate::ur::secondary::RobotMessage;
 
-use cell::VirtualCell;
+use cell::{ArmJoints, VirtualCell};
+use kinematics::RobotModel;
 use registers::RegisterFile;
+use safety::{Power, SafetyMode};
 use urscript::{Runtime, TickOutcome, WatchdogAction};
+
+/// The speed factors the controller runs at: slower than a hundredth of real time its
+/// clients' timeouts would all fire (a factor of 1e-320 once ran and sent nothing); faster
+/// than 50 the cell's ticks outrun a laptop (the 10 kHz `ideal` cell at 50x is 500,000 ticks
+/// a second).
+pub const SPEED_FACTOR_RANGE: (f64, f64) = (0.01, 50.0);
+
+/// UR's real-time client interface port.
+pub const REALTIME_PORT: u16 = 30003;
+
+/// The build date the dashboard's `PolyscopeVersion` gives.
+const BUILD_DATE_SHORT: &str = "Mar 22 2022";
 
 /// How to run the virtual controller.
 #[derive(Debug, Clone, PartialEq)]
@@ -74,6 +95,9 @@ pub struct ControllerOptions {
     /// The primary interface (UR's is [`crate::ur::PRIMARY_PORT`]): the secondary's stream
     /// and every robot message.
     pub primary_port: u16,
+    /// The real-time interface (UR's 30003): takes scripts (ur_rtde sends its control
+    /// script there); its state package is not streamed.
+    pub realtime_port: u16,
     /// Move the robot to and fro across the beams while no program runs (for demos and the
     /// interoperability check).
     pub demo_motion: bool,
@@ -89,6 +113,9 @@ pub struct ControllerOptions {
     /// suit the scenario: 3 for a CB3 one, 5 for e-Series); `None` for 3.15.7 / 5.11.1.
     /// It decides which registers, output fields and dashboard commands exist.
     pub software_version: Option<String>,
+    /// The arm (`None`: a UR10e for an e-Series scenario, a UR10 for a CB3 one): its
+    /// kinematics give the joints, `get_inverse_kin` and the reach.
+    pub robot_model: Option<RobotModel>,
 }
 
 impl Default for ControllerOptions {
@@ -101,11 +128,13 @@ impl Default for ControllerOptions {
             dashboard_port: dashboard::DASHBOARD_PORT,
             secondary_port: crate::ur::SECONDARY_PORT,
             primary_port: crate::ur::PRIMARY_PORT,
+            realtime_port: REALTIME_PORT,
             demo_motion: false,
             mounted: Mounted::Tool,
             speed_factor: 1.0,
             missing_outputs: Vec::new(),
             software_version: None,
+            robot_model: None,
         }
     }
 }
@@ -120,6 +149,7 @@ impl ControllerOptions {
             dashboard_port: 0,
             secondary_port: 0,
             primary_port: 0,
+            realtime_port: 0,
             ..ControllerOptions::default()
         }
     }
@@ -132,6 +162,7 @@ pub struct Addrs {
     pub dashboard: SocketAddr,
     pub secondary: SocketAddr,
     pub primary: SocketAddr,
+    pub realtime: SocketAddr,
 }
 
 /// Why the virtual controller cannot start.
@@ -168,12 +199,32 @@ pub enum Fault {
     Die,
 }
 
-/// The arm's power state as the dashboard changes it.
+/// What a trainer (the console, the app's fault panel) or the cell's own safety inputs do to
+/// the safety system and the pendant.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Power {
-    Off,
-    Idle,
-    Running,
+pub enum SafetyEvent {
+    /// The safety system stops the arm (as for a collision): the program pauses; unlock
+    /// over the dashboard or the pendant 5 s later.
+    ProtectiveStop,
+    /// A safeguard input opens (a door, a light curtain): the arm stops, the program pauses.
+    SafeguardStop,
+    /// The safeguard closes and is reset.
+    SafeguardReset,
+    /// The pendant's emergency stop button is pressed: the arm stops and loses power, the
+    /// program stops.
+    EmergencyStop,
+    /// The cell's emergency stop input opens (same effect, another safety mode).
+    SystemEmergencyStop,
+    /// The emergency stop is released: normal again, the arm still off.
+    EmergencyStopReleased,
+    /// The reduced safety limits apply (true) or no longer (false).
+    Reduced(bool),
+    /// A safety limit is violated: the arm stops and loses power until `restart safety`.
+    Violation,
+    /// The safety system reports a fault: as a violation.
+    Fault,
+    /// The pendant is switched to Remote (true) or Local (false) control (e-Series).
+    RemoteControl(bool),
 }
 
 /// The program the controller runs.
@@ -221,8 +272,25 @@ struct State {
     input_owners: HashMap<String, u64>,
     heartbeat_at: Option<Instant>,
     program: Program,
+    /// The running (or last) program's name.
+    program_name: String,
     power: Power,
+    /// The safety system's mode; the cell is held (motions refused) while it allows none.
+    safety: SafetyMode,
+    /// When the current protective stop began (UR's 5 s before an unlock are the
+    /// controller's wall-clock seconds, not the cell's possibly fast-forwarded time).
     protective_stop_at: Option<Instant>,
+    /// The pendant's Remote/Local switch (e-Series): scripts and motion commands from the
+    /// network are refused in local control.
+    remote_control: bool,
+    /// A PolyScope program loaded on the pendant (never, here: only scripts run).
+    loaded_program: Option<String>,
+    popup: Option<String>,
+    operational_mode: Option<String>,
+    /// Controller time of the latest tick, s.
+    now_s: f64,
+    /// The controller software it claims.
+    software: ControllerVersion,
     /// [`Fault::ScriptRuntimeError`] is armed: the circle is written into the command
     /// registers before each tick until the program stops.
     impossible_circle: bool,
@@ -241,11 +309,15 @@ struct State {
     demo: bool,
     demo_next: usize,
     demo_last: Option<MotionId>,
-    log: Vec<String>,
+    log: programs::Log,
+    /// Secondary (`sec`) programs running beside the main program.
+    secondary: Vec<Runtime>,
 }
 
 struct Shared {
     state: Mutex<State>,
+    /// The open connections of every interface (bounded, idle ones make room).
+    registry: servers::Registry,
     stop: AtomicBool,
     next_session: AtomicU64,
     software: ControllerVersion,
@@ -274,10 +346,22 @@ pub struct VirtualController {
 }
 
 impl VirtualController {
-    /// Builds the cell, binds the three ports and starts serving.
+    /// Builds the cell, binds the ports and starts serving.
     pub fn start(options: &ControllerOptions) -> Result<Self, ControllerError> {
-        let mut cell = VirtualCell::new(&options.scenario, options.seed, options.speed_factor)
-            .map_err(ControllerError::Scenario)?;
+        let (lo, hi) = SPEED_FACTOR_RANGE;
+        if !(options.speed_factor >= lo && options.speed_factor <= hi) {
+            return Err(ControllerError::Scenario(format!(
+                "the speed factor must be {lo} to {hi} (controller seconds per second), got {}",
+                options.speed_factor
+            )));
+        }
+        let mut cell = VirtualCell::with_model(
+            &options.scenario,
+            options.seed,
+            options.speed_factor,
+            options.robot_model,
+        )
+        .map_err(ControllerError::Scenario)?;
         cell.mount(options.mounted);
         let bind = |what, port| {
             let addr = SocketAddr::new(options.bind, port);
@@ -289,6 +373,7 @@ impl VirtualController {
         let dash = bind("the dashboard", options.dashboard_port)?;
         let secondary = bind("the secondary interface", options.secondary_port)?;
         let primary = bind("the primary interface", options.primary_port)?;
+        let realtime = bind("the real-time interface", options.realtime_port)?;
         let local = |l: &TcpListener, what| {
             l.local_addr().map_err(|source| ControllerError::Bind {
                 what,
@@ -301,10 +386,13 @@ impl VirtualController {
             dashboard: local(&dash, "the dashboard")?,
             secondary: local(&secondary, "the secondary interface")?,
             primary: local(&primary, "the primary interface")?,
+            realtime: local(&realtime, "the real-time interface")?,
         };
+        let cell_time_s = cell.time_s();
         let software = software_version(cell.is_cb3(), options.software_version.as_deref())
             .map_err(ControllerError::Scenario)?;
         let shared = Arc::new(Shared {
+            registry: servers::Registry::default(),
             software,
             rate_hz: cell.rate_hz(),
             missing_outputs: options.missing_outputs.clone(),
@@ -315,8 +403,16 @@ impl VirtualController {
                 input_owners: HashMap::new(),
                 heartbeat_at: None,
                 program: Program::None,
+                program_name: String::new(),
                 power: Power::Running,
+                safety: SafetyMode::Normal,
                 protective_stop_at: None,
+                remote_control: true,
+                loaded_program: None,
+                popup: None,
+                operational_mode: None,
+                now_s: cell_time_s,
+                software,
                 impossible_circle: false,
                 sessions: Vec::new(),
                 other_streams: HashMap::new(),
@@ -329,7 +425,8 @@ impl VirtualController {
                 demo: options.demo_motion,
                 demo_next: 0,
                 demo_last: None,
-                log: Vec::new(),
+                log: programs::Log::default(),
+                secondary: Vec::new(),
             }),
             stop: AtomicBool::new(false),
             next_session: AtomicU64::new(1),
@@ -342,6 +439,7 @@ impl VirtualController {
             (dash, servers::Kind::Dashboard),
             (secondary, servers::Kind::Secondary),
             (primary, servers::Kind::Primary),
+            (realtime, servers::Kind::Realtime),
         ] {
             let s = Arc::clone(&shared);
             threads.push(thread::spawn(move || {
@@ -375,15 +473,7 @@ impl VirtualController {
                     let _ = s.tx.try_send(b"\x00\x01garbage, not RTDE".to_vec());
                 }
             }
-            Fault::ProtectiveStop => {
-                st.cell.trigger_protective_stop();
-                st.protective_stop_at = Some(Instant::now());
-                st.log.push("protective stop".into());
-                if let Program::Running { paused, .. } = &mut st.program {
-                    *paused = true;
-                    st.log.push("program paused".into());
-                }
-            }
+            Fault::ProtectiveStop => raise_safety(&mut st, SafetyMode::ProtectiveStop),
             Fault::ScriptRuntimeError => {
                 if matches!(st.program, Program::Running { .. }) {
                     st.impossible_circle = true;
@@ -398,6 +488,39 @@ impl VirtualController {
                 self.shared.stop.store(true, Ordering::Relaxed);
             }
         }
+    }
+
+    /// Applies a safety event (see [`SafetyEvent`]).
+    pub fn safety_event(&self, event: SafetyEvent) {
+        let mut st = self.shared.lock();
+        let st = &mut *st;
+        match event {
+            SafetyEvent::ProtectiveStop => raise_safety(st, SafetyMode::ProtectiveStop),
+            SafetyEvent::SafeguardStop => raise_safety(st, SafetyMode::SafeguardStop),
+            SafetyEvent::SafeguardReset => clear_safety(st, SafetyMode::SafeguardStop),
+            SafetyEvent::EmergencyStop => raise_safety(st, SafetyMode::RobotEmergencyStop),
+            SafetyEvent::SystemEmergencyStop => raise_safety(st, SafetyMode::SystemEmergencyStop),
+            SafetyEvent::EmergencyStopReleased => {
+                clear_safety(st, SafetyMode::RobotEmergencyStop);
+                clear_safety(st, SafetyMode::SystemEmergencyStop);
+            }
+            SafetyEvent::Reduced(true) => raise_safety(st, SafetyMode::Reduced),
+            SafetyEvent::Reduced(false) => clear_safety(st, SafetyMode::Reduced),
+            SafetyEvent::Violation => raise_safety(st, SafetyMode::Violation),
+            SafetyEvent::Fault => raise_safety(st, SafetyMode::Fault),
+            SafetyEvent::RemoteControl(on) => {
+                st.remote_control = on;
+                st.log.push(format!(
+                    "pendant switched to {} control",
+                    if on { "remote" } else { "local" }
+                ));
+            }
+        }
+    }
+
+    /// The safety system's mode now.
+    pub fn safety_mode(&self) -> SafetyMode {
+        self.shared.lock().safety
     }
 
     /// Whether a program is running (playing or paused).
@@ -417,6 +540,12 @@ impl VirtualController {
     /// once).
     pub fn open_connections(&self) -> usize {
         self.shared.lock().other_streams.len()
+    }
+
+    /// How many connections the real-time interface and each of the others hold now (at
+    /// most [`servers::MAX_CONNECTIONS`] each).
+    pub fn connections_of_dashboard(&self) -> usize {
+        self.shared.registry.count(servers::Kind::Dashboard)
     }
 
     /// Why the program stopped, if it did.
@@ -458,7 +587,7 @@ impl VirtualController {
 
     /// What happened (program starts and stops, refused scripts, faults), oldest first.
     pub fn log(&self) -> Vec<String> {
-        self.shared.lock().log.clone()
+        self.shared.lock().log.to_vec()
     }
 
     /// Stops serving and closes every connection.
@@ -506,27 +635,23 @@ fn broadcast(st: &mut State, message: &RobotMessage) {
 /// The robot state the secondary interface streams, from the latest sample; `None` before the
 /// first one.
 fn secondary_state(st: &State) -> Option<secondary_stream::RobotState> {
-    use secondary_stream::{RobotMode as M, SafetyMode as S};
     let sample = st.latest?;
     let ctx = FieldContext::new(st, &sample);
     Some(secondary_stream::RobotState {
         timestamp_us: (sample.time_s.max(0.0) * 1e6) as u64,
         powered: st.power != Power::Off,
-        emergency_stopped: sample.safety == SafetyStatus::EmergencyStop,
-        protective_stopped: sample.safety == SafetyStatus::ProtectiveStop,
+        emergency_stopped: matches!(
+            st.safety,
+            SafetyMode::RobotEmergencyStop | SafetyMode::SystemEmergencyStop
+        ),
+        protective_stopped: st.safety == SafetyMode::ProtectiveStop,
         program_running: ctx.runtime_state == 2,
         program_paused: ctx.runtime_state == 4,
-        robot_mode: match ctx.robot_mode {
-            3 => M::PowerOff,
-            5 => M::Idle,
-            _ => M::Running,
-        },
-        safety_mode: match sample.safety {
-            SafetyStatus::Normal => S::Normal,
-            SafetyStatus::ProtectiveStop => S::ProtectiveStop,
-            SafetyStatus::EmergencyStop => S::RobotEmergencyStop,
-        },
-        joints_rad: JOINTS_RAD,
+        robot_mode: ctx.robot_mode,
+        safety_mode: st.safety.number(),
+        reduced: st.safety == SafetyMode::Reduced,
+        model: st.cell.model(),
+        joints: st.cell.joints_at(sample.time_s),
         tcp_pose: ctx.tcp_pose,
         tcp_offset: ctx.tcp_offset,
         digital_inputs: sample.inputs.0,
@@ -646,6 +771,18 @@ fn run_cell(shared: &Shared) {
         }
         let st = &mut *st;
         watchdog(st);
+        // From the output setup on, so that the first data package has fresh joints.
+        let joints_streamed = st.sessions.iter().any(|s| {
+            s.output.as_ref().is_some_and(|r| {
+                r.fields.iter().any(|(n, _)| {
+                    matches!(
+                        n.as_str(),
+                        "actual_q" | "target_q" | "actual_qd" | "target_qd"
+                    )
+                })
+            })
+        });
+        st.cell.set_joints_streamed(joints_streamed);
         // Every due tick in turn, the program stepped after each (see `VirtualCell::tick`).
         behind = true;
         for _ in 0..TICKS_PER_HOLD {
@@ -669,22 +806,37 @@ fn run_cell(shared: &Shared) {
 /// program, the demo moves the robot.
 fn run_tick(st: &mut State, sample: &Sample) {
     st.previous = st.latest.replace(*sample);
+    st.now_s = sample.time_s;
+    st.power = st.power.at(sample.time_s);
     if st.impossible_circle {
         write_impossible_circle(&mut st.regs);
     }
     let mut outcome = TickOutcome::Running;
+    let mut protective_stop = false;
+    let mut messages = (Vec::new(), 0);
     if let Program::Running {
         runtime,
         paused: false,
     } = &mut st.program
         && st.power == Power::Running
+        && st.safety.allows_motion()
     {
         outcome = runtime.tick(sample, &mut st.regs, &mut st.cell);
-        for text in runtime.take_messages() {
-            st.log.push(format!("textmsg: {text}"));
-        }
         if runtime.take_watchdog_set() {
             st.heartbeat_at = Some(Instant::now());
+        }
+        protective_stop = runtime.take_protective_stop();
+        messages = runtime.take_messages();
+    }
+    post_messages(st, messages);
+    programs::tick_secondary(st, sample);
+    if protective_stop {
+        // `protective_stop()`: as the safety system would raise it.
+        st.cell.trigger_protective_stop();
+        st.protective_stop_at = Some(Instant::now());
+        st.log.push("protective stop (protective_stop())".into());
+        if let Program::Running { paused, .. } = &mut st.program {
+            *paused = true;
         }
     }
     match outcome {
@@ -692,6 +844,12 @@ fn run_tick(st: &mut State, sample: &Sample) {
         TickOutcome::Finished => stop_program(st, "the program finished".into()),
         TickOutcome::Failed(e) => {
             stop_program(st, format!("runtime error in line {}: {}", e.line, e.text));
+            if e.text == urscript::TOO_MUCH_BEHIND {
+                // The real-time loop could not keep up: a protective stop follows (UR
+                // script manual, "Thread scheduling").
+                st.cell.trigger_protective_stop();
+                st.protective_stop_at = Some(Instant::now());
+            }
             broadcast(
                 st,
                 &RobotMessage::RuntimeException {
@@ -706,7 +864,11 @@ fn run_tick(st: &mut State, sample: &Sample) {
         stream_sample(st, sample);
     }
     // The demo moves the robot only while no program owns it.
-    if !matches!(st.program, Program::Running { .. }) && st.demo && st.power == Power::Running {
+    if !matches!(st.program, Program::Running { .. })
+        && st.demo
+        && st.power == Power::Running
+        && st.safety.allows_motion()
+    {
         let idle = st.latest.is_some_and(|s| {
             s.motion.executing.is_none() && st.demo_last.is_none_or(|id| s.motion.is_over(id))
         });
@@ -731,7 +893,8 @@ fn watchdog(st: &mut State) {
         return;
     };
     let Some(w) = runtime.watchdog() else { return };
-    let allowed = Duration::from_secs_f64(1.0 / w.min_hz);
+    // A tiny frequency (1e-20 Hz) is a period no Duration holds: as good as never.
+    let allowed = Duration::try_from_secs_f64(1.0 / w.min_hz).unwrap_or(Duration::MAX);
     let Some(at) = st.heartbeat_at else { return };
     if at.elapsed() <= allowed {
         return;
@@ -793,13 +956,103 @@ fn write_impossible_circle(regs: &mut RegisterFile) {
     }
 }
 
+/// The safety system enters `mode`: a stop halts the arm and holds it (the cell refuses
+/// motions), pauses the program (protective and safeguard stops) or stops it (emergency
+/// stops, a violation, a fault, which also cut the arm's power); reduced mode only reads so.
+/// A protective stop is what UR's safety system raises for a collision or a path it cannot
+/// follow; the others come from the cell's inputs and the safety system itself.
+fn raise_safety(st: &mut State, mode: SafetyMode) {
+    if mode == SafetyMode::Normal || st.safety == mode {
+        return;
+    }
+    // A stop outranks reduced mode; an emergency stop, violation or fault outranks a
+    // protective or safeguard stop.
+    let rank = |m: SafetyMode| match m {
+        SafetyMode::Normal => 0,
+        SafetyMode::Reduced => 1,
+        SafetyMode::ProtectiveStop | SafetyMode::SafeguardStop | SafetyMode::Recovery => 2,
+        _ => 3,
+    };
+    if rank(mode) < rank(st.safety) {
+        return;
+    }
+    st.safety = mode;
+    st.log.push(format!("safety: {}", mode.name()));
+    if mode.allows_motion() {
+        return;
+    }
+    st.cell.trigger_protective_stop();
+    if mode == SafetyMode::ProtectiveStop {
+        st.protective_stop_at = Some(Instant::now());
+    }
+    if mode.powers_off() {
+        stop_program(st, format!("{}: program stopped", mode.name()));
+        st.power = Power::Off;
+    } else {
+        pause_program(st, "program paused");
+    }
+}
+
+/// The safety system leaves `mode` (if it is in it) for normal: the arm may move again once
+/// powered; a paused program stays paused (it is stopped and sent again).
+fn clear_safety(st: &mut State, mode: SafetyMode) {
+    if st.safety != mode || mode == SafetyMode::Normal {
+        return;
+    }
+    st.safety = SafetyMode::Normal;
+    st.protective_stop_at = None;
+    st.cell.unlock_protective_stop();
+    st.log.push(format!("safety: {} cleared", mode.name()));
+}
+
+/// Pauses a running program: its motion stops, nothing runs until it is stopped.
+fn pause_program(st: &mut State, why: &str) {
+    if let Program::Running { runtime, paused } = &mut st.program
+        && !*paused
+    {
+        runtime.halt_motion(&mut st.cell);
+        *paused = true;
+        st.log.push(why.to_owned());
+    }
+}
+
 fn stop_program(st: &mut State, reason: String) {
     st.impossible_circle = false;
+    let mut stopped = None;
     if let Program::Running { runtime, .. } = &mut st.program {
         runtime.halt(&mut st.cell);
+        stopped = Some(runtime.name().to_owned());
     }
     st.log.push(reason.clone());
     st.program = Program::Stopped { reason };
+    // A real controller says so on the primary interface: a key message titled
+    // PROGRAM_XXX_STOPPED with the program's name (URCL's test_primary_client.cpp).
+    if let Some(name) = stopped {
+        broadcast(st, &program_key("PROGRAM_XXX_STOPPED", name));
+    }
+}
+
+fn program_key(title: &str, name: String) -> RobotMessage {
+    RobotMessage::Key {
+        code: 0,
+        argument: 0,
+        title: title.into(),
+        text: name,
+    }
+}
+
+/// Sends the program's `textmsg` texts as text messages on the primary interface, as a real
+/// controller does, and logs them.
+fn post_messages(st: &mut State, (texts, dropped): (Vec<String>, usize)) {
+    for text in texts {
+        st.log.push(format!("textmsg: {text}"));
+        broadcast(st, &RobotMessage::Text(text));
+    }
+    if dropped > 0 {
+        st.log.push(format!(
+            "{dropped} textmsg texts dropped: the program sends them faster than they go out"
+        ));
+    }
 }
 
 fn start_program(st: &mut State, program: Arc<urscript::Compiled>) {
@@ -813,10 +1066,13 @@ fn start_program(st: &mut State, program: Arc<urscript::Compiled>) {
     }
     st.heartbeat_at = Some(Instant::now());
     st.log.push(format!("program {} started", program.name()));
+    st.program_name = program.name().to_owned();
+    let name = program.name().to_owned();
     st.program = Program::Running {
         runtime: Box::new(Runtime::start(program)),
         paused: false,
     };
+    broadcast(st, &program_key("PROGRAM_XXX_STARTED", name));
 }
 
 /// Sends the sample to every started RTDE session whose rate it falls on.
@@ -859,15 +1115,15 @@ fn stream_sample(st: &mut State, sample: &Sample) {
     }
 }
 
-/// Plausible joint positions (rad): no joint kinematics is modelled.
-const JOINTS_RAD: [f64; 6] = [0.0, -1.571, 1.571, -1.571, -1.571, 0.0];
-
 /// What the output fields of one data package are computed from.
 struct FieldContext {
     sample: Sample,
     tcp_pose: [f64; 6],
     tcp_offset: [f64; 6],
+    /// The commanded TCP pose (no report noise).
+    target_tcp_pose: [f64; 6],
     tcp_speed: [f64; 6],
+    joints: ArmJoints,
     digital_outputs: u32,
     robot_mode: i32,
     safety: i32,
@@ -899,23 +1155,19 @@ impl FieldContext {
             }
             _ => [0.0; 6],
         };
-        let robot_mode = match (st.power, sample.robot_mode) {
-            (Power::Off, _) | (_, RobotMode::PowerOff) => 3,
-            (Power::Idle, _) | (_, RobotMode::Idle) => 5,
-            (Power::Running, RobotMode::Running) => 7,
-        };
-        let (safety, safety_bits) = match sample.safety {
-            SafetyStatus::Normal => (1, 1u32),
-            SafetyStatus::ProtectiveStop => (3, 1 << 2 | 1 << 10),
-            SafetyStatus::EmergencyStop => (7, 1 << 6 | 1 << 7 | 1 << 10),
-        };
+        let robot_mode = st.power.at(st.now_s).robot_mode().number();
+        let (safety, safety_bits) = (st.safety.number(), st.safety.status_bits());
         let running = matches!(st.program, Program::Running { .. });
         let paused = matches!(st.program, Program::Running { paused: true, .. });
         FieldContext {
             sample: *sample,
             tcp_pose: crate::ur::link::pose_to_ur(&tcp),
+            target_tcp_pose: crate::ur::link::pose_to_ur(
+                &(st.cell.target_pose() * flange_from_tcp),
+            ),
             tcp_offset: crate::ur::link::pose_to_ur(&flange_from_tcp),
             tcp_speed,
+            joints: st.cell.joints_at(sample.time_s),
             digital_outputs: st.digital_outputs,
             robot_mode,
             safety,
@@ -925,6 +1177,7 @@ impl FieldContext {
                 (true, true) => 4,
                 (false, _) => 1,
             },
+            // RTDE guide: bit 0 power on, 1 program running, 2 teach button, 3 power button.
             robot_status_bits: u32::from(st.power != Power::Off) | u32::from(running) << 1,
             safety_status_bits: safety_bits,
             output_int: st.regs.output_int,
@@ -936,14 +1189,18 @@ impl FieldContext {
         }
     }
 
-    /// The value of output field `name` of type `data_type` (from `known_field_type`).
+    /// The value of output field `name` of type `data_type` (from [`rtde_fields`]).
     fn value(&self, name: &str, data_type: DataType) -> Value {
         let v = match name {
             "timestamp" => Value::Double(self.sample.time_s),
-            "actual_TCP_pose" | "target_TCP_pose" => Value::Vector6d(self.tcp_pose),
+            "actual_TCP_pose" => Value::Vector6d(self.tcp_pose),
+            "target_TCP_pose" => Value::Vector6d(self.target_tcp_pose),
             "actual_TCP_speed" | "target_TCP_speed" => Value::Vector6d(self.tcp_speed),
             "tcp_offset" => Value::Vector6d(self.tcp_offset),
-            "actual_q" | "target_q" => Value::Vector6d(JOINTS_RAD),
+            "actual_q" => Value::Vector6d(self.joints.actual),
+            "target_q" => Value::Vector6d(self.joints.target),
+            "actual_qd" => Value::Vector6d(self.joints.speed),
+            "target_qd" => Value::Vector6d(self.joints.target_speed),
             "actual_digital_input_bits" => Value::Uint64(u64::from(self.sample.inputs.0)),
             "actual_digital_output_bits" => Value::Uint64(u64::from(self.digital_outputs)),
             "robot_mode" => Value::Int32(self.robot_mode),
@@ -959,6 +1216,20 @@ impl FieldContext {
             "actual_joint_voltage" => Value::Vector6d([48.0; 6]),
             "actual_tool_accelerometer" => Value::Vector3d([0.0, 0.0, 9.81]),
             "actual_execution_time" => Value::Double(0.4),
+            "actual_configurable_digital_input_bits" => {
+                Value::Uint64(u64::from(self.sample.inputs.0 >> 8 & 0xff))
+            }
+            "actual_configurable_digital_output_bits" => {
+                Value::Uint64(u64::from(self.digital_outputs >> 8 & 0xff))
+            }
+            "tool_output_voltage" => Value::Int32(24),
+            "tool_temperature" => Value::Double(30.0),
+            "io_current" => Value::Double(0.1),
+            "target_gravity" => Value::Vector3d([0.0, 0.0, -9.82]),
+            "input_bit_registers0_to_31" => Value::Uint32(bits(&self.input_bit[0..32])),
+            "input_bit_registers32_to_63" => Value::Uint32(bits(&self.input_bit[32..64])),
+            "output_bit_registers0_to_31" => Value::Uint32(bits(&self.output_bit[0..32])),
+            "output_bit_registers32_to_63" => Value::Uint32(bits(&self.output_bit[32..64])),
             _ => match register(name) {
                 Some((true, 'i', n)) => Value::Int32(self.input_int[n]),
                 Some((true, 'd', n)) => Value::Double(self.input_double[n]),
@@ -975,6 +1246,15 @@ impl FieldContext {
             zero(data_type)
         }
     }
+}
+
+/// Boolean registers as the bits of a word (register n is bit n).
+fn bits(registers: &[bool]) -> u32 {
+    registers
+        .iter()
+        .enumerate()
+        .filter(|(_, b)| **b)
+        .fold(0, |w, (i, _)| w | 1 << i)
 }
 
 /// A register's side (true = input), kind letter (`i`, `d`, `b`) and number.
@@ -1006,71 +1286,5 @@ fn zero(data_type: DataType) -> Value {
         DataType::Vector6d => Value::Vector6d([0.0; 6]),
         DataType::Vector6Int32 => Value::Vector6Int32([0; 6]),
         DataType::Vector6Uint32 => Value::Vector6Uint32([0; 6]),
-    }
-}
-
-/// The dashboard's view of the controller.
-fn dashboard_state(st: &State, software: &ControllerVersion) -> DashboardState {
-    use dashboard::{RobotMode as DRobotMode, SafetyStatus as DSafety};
-    let safety = st.latest.map_or(SafetyStatus::Normal, |s| s.safety);
-    DashboardState {
-        robot_mode: match st.power {
-            Power::Off => DRobotMode::PowerOff,
-            Power::Idle => DRobotMode::Idle,
-            Power::Running => DRobotMode::Running,
-        },
-        safety_status: match safety {
-            SafetyStatus::Normal => DSafety::Normal,
-            SafetyStatus::ProtectiveStop => DSafety::ProtectiveStop,
-            SafetyStatus::EmergencyStop => DSafety::RobotEmergencyStop,
-        },
-        polyscope_version: format!(
-            "{}.{}.{}.{} (Mar 22 2022)",
-            software.major, software.minor, software.bugfix, software.build
-        ),
-        robot_model: "UR10".into(),
-        remote_control: true,
-        programs: Vec::new(),
-        // No PolyScope program is ever loaded here, and a script received on the primary
-        // or secondary port is none: so `play` is answered "Failed to execute: play" and
-        // changes nothing, even while such a script is paused after a protective stop.
-        // Dashboard `play` "starts the polyscope program currently loaded on the teach
-        // panel", while a socket-sent script has to be sent again (URCL maintainer in
-        // UniversalRobots/Universal_Robots_ROS_Driver issue #380; ROS driver issue #130,
-        // answered by the `resend_robot_program` service). The ROS 2 driver's
-        // `robot_state_helper.cpp` resumes a headless (socket-sent) program by re-sending
-        // it, and uses `play` only for a program loaded on the pendant. Whether `play` could
-        // resume a paused socket script on a real controller is not documented: refusing
-        // it is the stricter side (docs/ur-setup.md).
-        loaded_program: None,
-        program_running: matches!(st.program, Program::Running { .. }),
-        protective_stop_age_s: st
-            .protective_stop_at
-            .map_or(f64::INFINITY, |t| t.elapsed().as_secs_f64()),
-    }
-}
-
-/// Applies the effect of a dashboard command (the reply is computed before).
-fn dashboard_effect(st: &mut State, command: &dashboard::Command, age_s: f64) {
-    use dashboard::Command as C;
-    match command {
-        C::PowerOff => {
-            stop_program(st, "powered off from the dashboard".into());
-            st.cell.stop();
-            st.power = Power::Off;
-        }
-        C::PowerOn if st.power == Power::Off => st.power = Power::Idle,
-        C::BrakeRelease if st.power != Power::Off => st.power = Power::Running,
-        C::Stop => {
-            if matches!(st.program, Program::Running { .. }) {
-                stop_program(st, "stopped from the dashboard".into());
-            }
-        }
-        // The program stays paused: unlocking does not resume it.
-        C::UnlockProtectiveStop if age_s >= dashboard::PROTECTIVE_STOP_UNLOCK_DELAY_S => {
-            st.cell.unlock_protective_stop();
-            st.protective_stop_at = None;
-        }
-        _ => {}
     }
 }

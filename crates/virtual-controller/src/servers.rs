@@ -8,15 +8,18 @@ use std::sync::mpsc::{SyncSender, sync_channel};
 use std::thread;
 use std::time::{Duration, Instant};
 
-use crate::ur::dashboard::{self, GREETING};
+use crate::ur::dashboard::GREETING;
 use crate::ur::rtde::client::{FrameReader, RtdeError};
 use crate::ur::rtde::codec::{
     ClientPackage, ControllerPackage, DataType, DecodeError, FieldType, ProtocolVersion,
 };
-use crate::ur::rtde::recipe::{Field, Recipe, known_field_type};
-use crate::ur::script;
+use crate::ur::rtde::recipe::{Field, Recipe};
 
+use super::rtde_fields;
+
+use super::dashboard_server;
 use super::secondary_stream::{self, Layout, STATE_PERIOD};
+use super::urscript::intake;
 use super::{OutputRecipe, Session, Shared, has_output, register};
 use crate::ur::secondary::RobotMessage;
 
@@ -72,15 +75,105 @@ fn apply_digital_outputs(outputs: u32, values: &[(&str, u64)]) -> u32 {
 
 /// Which server a listener is for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(super) enum Kind {
+pub enum Kind {
     Rtde,
     Dashboard,
     Secondary,
     Primary,
+    Realtime,
 }
 
 /// How long a blocking read waits before looking at the stop flag again.
 const POLL: Duration = Duration::from_millis(50);
+
+/// The most connections one interface holds at once. UR does not document a number; a
+/// real controller's sockets are bounded too, and this keeps a flood of connections from
+/// taking the controller's threads and memory.
+pub const MAX_CONNECTIONS: usize = 32;
+
+/// A connection silent (nothing received, no RTDE stream started) for this long makes room
+/// for a new one when its interface is full.
+pub const IDLE_EVICTION: Duration = Duration::from_secs(2);
+
+/// What a connection's thread reports about it.
+#[derive(Debug)]
+pub(super) struct Activity {
+    last_rx: std::sync::Mutex<Instant>,
+    streaming: std::sync::atomic::AtomicBool,
+    closed: std::sync::atomic::AtomicBool,
+}
+
+impl Activity {
+    fn new() -> Self {
+        Activity {
+            last_rx: std::sync::Mutex::new(Instant::now()),
+            streaming: std::sync::atomic::AtomicBool::new(false),
+            closed: std::sync::atomic::AtomicBool::new(false),
+        }
+    }
+
+    /// Bytes arrived.
+    fn touch(&self) {
+        if let Ok(mut t) = self.last_rx.lock() {
+            *t = Instant::now();
+        }
+    }
+
+    /// The connection streams RTDE data (a client that only reads is not idle).
+    fn set_streaming(&self, on: bool) {
+        self.streaming
+            .store(on, std::sync::atomic::Ordering::Relaxed);
+    }
+
+    fn idle_for(&self) -> Option<Duration> {
+        if self.streaming.load(std::sync::atomic::Ordering::Relaxed) {
+            return None;
+        }
+        self.last_rx.lock().ok().map(|t| t.elapsed())
+    }
+}
+
+/// The open connections of every interface.
+#[derive(Debug, Default)]
+pub(super) struct Registry {
+    open: std::sync::Mutex<Vec<(Kind, Arc<Activity>, TcpStream)>>,
+}
+
+impl Registry {
+    /// Takes a new connection of `kind`: when the interface is full, the longest idle one
+    /// (idle for [`IDLE_EVICTION`] at least) is closed for it; with none idle, the new one is
+    /// refused. Its activity, or `None` when refused.
+    fn admit(&self, kind: Kind, stream: &TcpStream) -> Option<Arc<Activity>> {
+        let mut open = self.open.lock().unwrap_or_else(|p| p.into_inner());
+        open.retain(|(_, a, _)| !a.closed.load(std::sync::atomic::Ordering::Relaxed));
+        let count = open.iter().filter(|(k, _, _)| *k == kind).count();
+        if count >= MAX_CONNECTIONS {
+            let oldest = open
+                .iter()
+                .enumerate()
+                .filter(|(_, (k, _, _))| *k == kind)
+                .filter_map(|(i, (_, a, _))| a.idle_for().map(|d| (i, d)))
+                .filter(|(_, d)| *d >= IDLE_EVICTION)
+                .max_by_key(|(_, d)| *d)
+                .map(|(i, _)| i)?;
+            let (_, a, s) = open.swap_remove(oldest);
+            a.closed.store(true, std::sync::atomic::Ordering::Relaxed);
+            let _ = s.shutdown(std::net::Shutdown::Both);
+        }
+        let activity = Arc::new(Activity::new());
+        let clone = stream.try_clone().ok()?;
+        open.push((kind, Arc::clone(&activity), clone));
+        Some(activity)
+    }
+
+    /// How many connections of `kind` are open.
+    pub(super) fn count(&self, kind: Kind) -> usize {
+        let open = self.open.lock().unwrap_or_else(|p| p.into_inner());
+        open.iter()
+            .filter(|(k, a, _)| *k == kind && !a.closed.load(std::sync::atomic::Ordering::Relaxed))
+            .count()
+    }
+}
 
 /// Accepts connections until the controller stops; one thread per connection.
 pub(super) fn accept_loop(listener: &TcpListener, kind: Kind, shared: &Arc<Shared>) {
@@ -91,14 +184,16 @@ pub(super) fn accept_loop(listener: &TcpListener, kind: Kind, shared: &Arc<Share
                     continue;
                 }
                 let _ = stream.set_nodelay(true);
+                let Some(activity) = shared.registry.admit(kind, &stream) else {
+                    let _ = stream.shutdown(std::net::Shutdown::Both);
+                    continue;
+                };
                 let s = Arc::clone(shared);
-                thread::spawn(move || match kind {
-                    Kind::Rtde => serve_rtde(stream, &s),
-                    Kind::Dashboard => serve_dashboard(stream, &s),
-                    // Both take scripts and stream the state; only the primary gets the robot
-                    // messages, as on a real controller.
-                    Kind::Secondary => serve_secondary(stream, &s, false),
-                    Kind::Primary => serve_secondary(stream, &s, true),
+                thread::spawn(move || {
+                    serve(kind, stream, &s, &activity);
+                    activity
+                        .closed
+                        .store(true, std::sync::atomic::Ordering::Relaxed);
                 });
             }
             Err(e) if e.kind() == io::ErrorKind::WouldBlock => {
@@ -109,8 +204,38 @@ pub(super) fn accept_loop(listener: &TcpListener, kind: Kind, shared: &Arc<Share
     }
 }
 
+fn serve(kind: Kind, stream: TcpStream, s: &Arc<Shared>, activity: &Activity) {
+    match kind {
+        Kind::Rtde => serve_rtde(stream, s, activity),
+        Kind::Dashboard => serve_dashboard(stream, s, activity),
+        // Both take scripts and stream the state; only the primary gets the robot
+        // messages, as on a real controller.
+        Kind::Secondary => serve_secondary(stream, s, false, true, activity),
+        Kind::Primary => serve_secondary(stream, s, true, true, activity),
+        // The real-time interface takes scripts as the others do (ur_rtde sends
+        // its control script there); its own 125/500 Hz state package is not
+        // streamed (docs/ur-setup.md).
+        Kind::Realtime => serve_secondary(stream, s, false, false, activity),
+    }
+}
+
+/// The longest list of field names an RTDE setup may carry, bytes ("There is a maximum limit
+/// of 2048 bytes to represent the list of inputs/outputs field names": UR's RTDE manual).
+pub const MAX_RECIPE_NAMES: usize = 2048;
+
+/// Whether an output recipe of `names` is over RTDE's limits: the names' bytes, or a data
+/// package (3-byte header, recipe id, the fields) over 65,535 bytes.
+fn output_recipe_too_big(names: &[String]) -> bool {
+    let name_bytes = names.iter().map(String::len).sum::<usize>() + names.len().saturating_sub(1);
+    let payload: usize = names
+        .iter()
+        .map(|n| rtde_fields::output_type(n).map_or(0, |t| t.size()))
+        .sum();
+    name_bytes > MAX_RECIPE_NAMES || payload + 4 > usize::from(u16::MAX)
+}
+
 /// One RTDE client connection.
-fn serve_rtde(mut stream: TcpStream, shared: &Arc<Shared>) {
+fn serve_rtde(mut stream: TcpStream, shared: &Arc<Shared>, activity: &Activity) {
     let id = shared
         .next_session
         .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
@@ -144,7 +269,10 @@ fn serve_rtde(mut stream: TcpStream, shared: &Arc<Shared>) {
     let mut output_refused = false;
     while !shared.stopping() {
         let bytes = match frames.read_package(&mut stream, Instant::now() + POLL, "request", POLL) {
-            Ok(b) => b,
+            Ok(b) => {
+                activity.touch();
+                b
+            }
             Err(RtdeError::Timeout { .. }) => continue,
             Err(RtdeError::Decode(_)) => continue,
             Err(_) => break,
@@ -212,7 +340,34 @@ fn serve_rtde(mut stream: TcpStream, shared: &Arc<Shared>) {
                 }
                 let types = variables
                     .iter()
-                    .map(|n| known_field_type(n).map_or(FieldType::NotFound, FieldType::Type))
+                    .map(|n| {
+                        rtde_fields::output_type(n).map_or(FieldType::NotFound, FieldType::Type)
+                    })
+                    .collect();
+                Some(ControllerPackage::SetupOutputs {
+                    recipe_id: Some(0),
+                    types,
+                })
+            }
+            // A recipe whose names take more than the 2048 bytes RTDE allows, or whose data
+            // package would not fit RTDE's 16-bit package size, is refused as a refused
+            // frequency is (recipe id 0).
+            ClientPackage::SetupOutputs { variables, .. } if output_recipe_too_big(&variables) => {
+                st.log.push(format!(
+                    "output setup of {} fields refused: over RTDE's limits (2048 bytes of \
+                     names, {} bytes a package)",
+                    variables.len(),
+                    u16::MAX
+                ));
+                output_refused = true;
+                if let Some(s) = st.sessions.iter_mut().find(|s| s.id == id) {
+                    s.output = None;
+                }
+                let types = variables
+                    .iter()
+                    .map(|n| {
+                        rtde_fields::output_type(n).map_or(FieldType::NotFound, FieldType::Type)
+                    })
                     .collect();
                 Some(ControllerPackage::SetupOutputs {
                     recipe_id: Some(0),
@@ -225,7 +380,7 @@ fn serve_rtde(mut stream: TcpStream, shared: &Arc<Shared>) {
             } => {
                 let types: Vec<FieldType> = variables
                     .iter()
-                    .map(|n| match known_field_type(n) {
+                    .map(|n| match rtde_fields::output_type(n) {
                         Some(t)
                             if !shared.missing_outputs.contains(n)
                                 && has_output(&shared.software, n) =>
@@ -244,6 +399,18 @@ fn serve_rtde(mut stream: TcpStream, shared: &Arc<Shared>) {
                     _ => 1,
                 };
                 let recipe_id = (version == ProtocolVersion::V2).then_some(1);
+                // Joints streamed from the first package on (the cell works them out at the
+                // full rate from its next tick; the real-time loop keeps this up to date).
+                if all_found
+                    && variables.iter().any(|n| {
+                        matches!(
+                            n.as_str(),
+                            "actual_q" | "target_q" | "actual_qd" | "target_qd"
+                        )
+                    })
+                {
+                    st.cell.set_joints_streamed(true);
+                }
                 if let Some(s) = st.sessions.iter_mut().find(|s| s.id == id) {
                     s.output = all_found.then(|| OutputRecipe {
                         id: recipe_id,
@@ -270,7 +437,7 @@ fn serve_rtde(mut stream: TcpStream, shared: &Arc<Shared>) {
                             .map(|(_, t)| *t);
                         let known = standard.or_else(|| {
                             n.starts_with("input_")
-                                .then(|| known_field_type(n))
+                                .then(|| rtde_fields::input_type(n))
                                 .flatten()
                                 .filter(|_| {
                                     register(n).is_some() && has_output(&shared.software, n)
@@ -326,6 +493,7 @@ fn serve_rtde(mut stream: TcpStream, shared: &Arc<Shared>) {
                 let ok = match s {
                     Some(s) if s.output.is_some() => {
                         s.started = true;
+                        activity.set_streaming(true);
                         true
                     }
                     _ => false,
@@ -333,6 +501,7 @@ fn serve_rtde(mut stream: TcpStream, shared: &Arc<Shared>) {
                 Some(ControllerPackage::StartAccepted(ok))
             }
             ClientPackage::Pause => {
+                activity.set_streaming(false);
                 if let Some(s) = st.sessions.iter_mut().find(|s| s.id == id) {
                     s.started = false;
                 }
@@ -455,7 +624,7 @@ impl Drop for ConnectionGuard {
 }
 
 /// One Dashboard Server connection: a greeting, then one reply line per command line.
-fn serve_dashboard(mut stream: TcpStream, shared: &Arc<Shared>) {
+fn serve_dashboard(mut stream: TcpStream, shared: &Arc<Shared>, activity: &Activity) {
     let _guard = keep_stream(shared, &stream, None);
     let _ = stream.set_write_timeout(Some(Duration::from_secs(2)));
     if stream
@@ -466,7 +635,12 @@ fn serve_dashboard(mut stream: TcpStream, shared: &Arc<Shared>) {
     }
     let mut buf = Vec::new();
     while !shared.stopping() {
-        match read_some(&mut stream, &mut buf) {
+        let before = buf.len();
+        let read = read_some(&mut stream, &mut buf);
+        if buf.len() > before {
+            activity.touch();
+        }
+        match read {
             Ok(true) => {}
             _ => break,
         }
@@ -481,15 +655,19 @@ fn serve_dashboard(mut stream: TcpStream, shared: &Arc<Shared>) {
             if st.frozen || st.dead {
                 continue;
             }
-            let state = super::dashboard_state(&st, &shared.software);
-            let reply = dashboard::reply_to_line(&line, &state);
-            if !reply.starts_with("could not understand")
-                && let Some(command) = dashboard::Command::parse(&line)
-            {
-                super::dashboard_effect(&mut st, &command, state.protective_stop_age_s);
+            let now_s = st.now_s;
+            let (reply, after) = dashboard_server::answer(&mut st, &shared.software, &line, now_s);
+            if after == dashboard_server::After::Shutdown {
+                st.dead = true;
+                super::kill_connections(&mut st);
+                shared
+                    .stop
+                    .store(true, std::sync::atomic::Ordering::Relaxed);
             }
             drop(st);
-            if stream.write_all(format!("{reply}\n").as_bytes()).is_err() {
+            if stream.write_all(format!("{reply}\n").as_bytes()).is_err()
+                || after != dashboard_server::After::Continue
+            {
                 return;
             }
         }
@@ -504,26 +682,31 @@ const BUILD_DATE: &str = "22-03-2022, 10:00:00";
 /// robot messages too. This thread writes everything that goes out, so packages never
 /// interleave; the robot messages come through its outbox (a secondary one has none).
 ///
-/// A text is taken when it is complete: a program from its `def`/`sec` line to its `end` in
-/// the first column, or a single line. What URControl would not take as a program (no
-/// `def`/`sec` first, no `end` last: UR script manual, "Connecting to URControl") is refused
-/// with a runtime-exception message naming line 1 (to the primary connections) and not run;
-/// so is a program that does not compile (its line and column). A program that compiles
-/// runs. A script sent while the
-/// program is paused only stops it (UR's Client Library, issue #123). A text is bounded in
-/// size and in the time it may take to arrive. A client that reads nothing for long enough
+/// What arrives is taken piece by piece as it completes ([`intake`]): a program from its
+/// `def`/`sec` line to its `end` in the first column, a controller command, or any other line
+/// as a single-line program; [`super::programs`] compiles and starts or refuses each. A
+/// program that does not compile is refused with URControl's runtime-exception message (to
+/// the primary connections). A text is bounded in size and in the time it may take to
+/// arrive. A client that reads nothing for long enough
 /// to fill its socket's buffers is dropped after a 2 s write timeout.
-fn serve_secondary(mut stream: TcpStream, shared: &Arc<Shared>, primary: bool) {
+fn serve_secondary(
+    mut stream: TcpStream,
+    shared: &Arc<Shared>,
+    primary: bool,
+    stream_state: bool,
+    activity: &Activity,
+) {
     let (outbox, inbox) = sync_channel::<Vec<u8>>(64);
     let _guard = keep_stream(shared, &stream, primary.then_some(outbox));
     let _ = stream.set_write_timeout(Some(Duration::from_secs(2)));
     let layout = Layout::of(&shared.software);
-    if stream
-        .write_all(&secondary_stream::version_message(
-            &shared.software,
-            BUILD_DATE,
-        ))
-        .is_err()
+    if stream_state
+        && stream
+            .write_all(&secondary_stream::version_message(
+                &shared.software,
+                BUILD_DATE,
+            ))
+            .is_err()
     {
         return;
     }
@@ -532,14 +715,24 @@ fn serve_secondary(mut stream: TcpStream, shared: &Arc<Shared>, primary: bool) {
     let mut open = true;
     let mut started: Option<Instant> = None;
     while open && !shared.stopping() {
+        let before = buf.len();
         open = matches!(read_some(&mut stream, &mut buf), Ok(true));
+        if buf.len() > before {
+            activity.touch();
+        }
+        // A long program arrives in many reads: it is looked at again only when an `end` in
+        // the first column may have come (or the client left), not on every read.
+        let arrived_end = buf[before.saturating_sub(4)..]
+            .windows(4)
+            .any(|w| w == b"\nend");
+        let in_program = buf.starts_with(b"def ") || buf.starts_with(b"sec ");
         for message in inbox.try_iter() {
             if stream.write_all(&message).is_err() {
                 return;
             }
         }
         let now = Instant::now();
-        if now >= next_state {
+        if stream_state && now >= next_state {
             // On time at 10 Hz on average; after a stall, from now on.
             next_state = (next_state + STATE_PERIOD).max(now);
             let state = {
@@ -575,51 +768,23 @@ fn serve_secondary(mut stream: TcpStream, shared: &Arc<Shared>, primary: bool) {
             super::broadcast(&mut st, &RobotMessage::Text(message));
             return;
         }
+        if in_program && !arrived_end && open {
+            continue;
+        }
         let text = String::from_utf8_lossy(&buf).into_owned();
-        let first_code_line = text
-            .lines()
-            .map(str::trim)
-            .find(|l| !l.is_empty() && !l.starts_with('#'));
-        let complete = script::looks_complete(&text);
-        // A single command outside a `def` is complete at its newline.
-        let single = first_code_line
-            .is_some_and(|l| !(l.starts_with("def ") || l.starts_with("sec ")))
-            && text.contains('\n');
-        let closed_with_text = !open && !text.trim().is_empty();
-        if !complete && !single && !closed_with_text {
+        let (pieces, used) = intake::take(&text, !open);
+        if used >= text.len() {
+            buf.clear();
+        } else if used > 0 {
+            buf = text.as_bytes()[used..].to_vec();
+        }
+        if used > 0 {
+            started = None;
+        }
+        if pieces.is_empty() {
             continue;
         }
-        buf.clear();
-        started = None;
-        let mut st = shared.lock();
-        if st.dead {
-            return;
-        }
-        if matches!(st.program, super::Program::Running { paused: true, .. }) {
-            super::stop_program(
-                &mut st,
-                "a script sent while the program was paused: the program stopped, the script \
-                 was not run"
-                    .into(),
-            );
-            continue;
-        }
-        let refused = match script::frame_error(&text) {
-            Some(frame) => (1, 1, format!("syntax error: {frame}")),
-            None => match super::urscript::compile(&text) {
-                Ok(program) => {
-                    super::start_program(&mut st, Arc::new(program));
-                    continue;
-                }
-                Err(e) => (e.line, e.column, e.text),
-            },
-        };
-        let message = RobotMessage::RuntimeException {
-            line: i32::try_from(refused.0).unwrap_or(i32::MAX),
-            column: i32::try_from(refused.1).unwrap_or(i32::MAX),
-            text: format!("{}; script not run", refused.2),
-        };
-        st.log.push(message.to_string());
-        super::broadcast(&mut st, &message);
+        // Compiled here, outside the controller's lock; started under it.
+        super::programs::take(shared, pieces);
     }
 }
