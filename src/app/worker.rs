@@ -1,13 +1,17 @@
 //! The worker thread: owns the robot link, runs one procedure at a time and reports back.
 //!
 //! The app talks to it with [`Command`]s and hears from it through [`Event`]s, both over
-//! channels; Stop is an `AtomicBool` the running procedure polls between samples. While idle
+//! channels. Stop is a latch ([`StopLatch`]): a command that moves the robot is a Start and
+//! takes the latch as it is then; any STOP after it stops that run, running or still queued,
+//! and no later command lowers it. One run at a time: a Start handed over while another run
+//! is still going is refused without moving. While idle
 //! the worker keeps reading the link so the beam indicators stay live and a lost link shows.
 //! The link is the virtual cell or a UR robot ([`CellLink`]); every procedure, the jog, Stop
 //! and a lost link work the same on both.
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
+
 use std::sync::mpsc::{self, Receiver, RecvTimeoutError, Sender};
 use std::time::{Duration, Instant};
 
@@ -22,7 +26,7 @@ use crate::procedure::jog::{JogMove, jog_motion};
 use crate::procedure::sensor_body::{HousingGuard, SensorBody};
 use crate::procedure::{
     CalibrationPlan, CalibrationResult, CommissioningPlan, CommissioningResult,
-    CommissioningSettings, JogStation, PinGeometry, Plan, Runner, drive,
+    CommissioningSettings, JogStation, PinGeometry, Plan, RunStop, Runner, StopLatch, drive,
 };
 use crate::robot::{
     LinkError, LinkState, Motion, MotionId, RobotLink, RobotMode, SafetyStatus, Sample,
@@ -67,6 +71,24 @@ pub enum Command {
         plan: Box<CalibrationPlan>,
         tool_fault: Option<ToolFault>,
     },
+}
+
+impl Command {
+    /// Whether the command moves the robot: such a command is a Start (of a run or a jog),
+    /// the only thing that gets past a STOP raised before it.
+    pub fn moves_the_robot(&self) -> bool {
+        match self {
+            Command::Commission { .. }
+            | Command::Calibrate { .. }
+            | Command::Jog { .. }
+            | Command::TurnPin { .. } => true,
+            Command::Connect { .. }
+            | Command::ConnectUr(_)
+            | Command::SetFaults(_)
+            | Command::MountPin
+            | Command::PublishTcf(_) => false,
+        }
+    }
 }
 
 /// What commissioning on a robot needs from the technician.
@@ -148,6 +170,29 @@ pub enum Event {
     Log(String),
 }
 
+impl Event {
+    /// Whether the event is a run's last word (its result, its failure, a jog's end, or the
+    /// lost link that ended it).
+    fn ends_a_run(&self) -> bool {
+        match self {
+            Event::Commissioned(_)
+            | Event::Calibrated { .. }
+            | Event::Failed { .. }
+            | Event::Jogged { .. }
+            | Event::LinkLost(_) => true,
+            Event::Connected(_)
+            | Event::ConnectFailed(_)
+            | Event::Beams { .. }
+            | Event::TcfPublished { .. }
+            | Event::PublishFailed(_)
+            | Event::Samples(_)
+            | Event::Progress(_)
+            | Event::Trace(_)
+            | Event::Log(_) => false,
+        }
+    }
+}
+
 /// The worker thread is no longer there to take commands.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 #[error("the worker thread has stopped; restart the app")]
@@ -155,10 +200,27 @@ pub struct WorkerGone;
 
 /// The app's handle on the worker thread.
 pub struct Worker {
-    commands: Sender<Command>,
+    commands: Sender<Queued>,
     events: Receiver<Event>,
-    stop: Arc<AtomicBool>,
+    stop: StopLatch,
+    /// A Start was handed over and its run has not ended yet.
+    run_going: Arc<AtomicBool>,
     cut_link: Arc<AtomicBool>,
+}
+
+/// A command on its way to the worker thread; a Start carries how it was started.
+struct Queued {
+    command: Command,
+    start: Option<Start>,
+}
+
+/// How a command that moves the robot was started.
+struct Start {
+    /// The Stop as this run sees it: raised by any STOP after the Start.
+    stop: RunStop,
+    /// Another run was still going when this Start was handed over: it is no Start of a new
+    /// run and is refused.
+    behind_a_run: bool,
 }
 
 impl Worker {
@@ -166,12 +228,15 @@ impl Worker {
     pub fn spawn(repaint: impl Fn() + Send + 'static) -> Self {
         let (commands, command_rx) = mpsc::channel();
         let (event_tx, events) = mpsc::channel();
-        let stop = Arc::new(AtomicBool::new(false));
+        let stop = StopLatch::new();
+        let run_going = Arc::new(AtomicBool::new(false));
         let cut_link = Arc::new(AtomicBool::new(false));
         let thread = WorkerThread {
             commands: command_rx,
             events: event_tx,
             stop: stop.clone(),
+            run_going: run_going.clone(),
+            in_run: false,
             cut_link: cut_link.clone(),
             repaint: Box::new(repaint),
             last_repaint: Instant::now(),
@@ -188,19 +253,28 @@ impl Worker {
             commands,
             events,
             stop,
+            run_going,
             cut_link,
         }
     }
 
-    /// Hands a command to the worker. A worker that has died shows as a lost link.
+    /// Hands a command to the worker. A command that moves the robot is a Start: a STOP
+    /// raised after this call stops it, and it is refused if another run is still going.
+    /// No command lowers a STOP. A worker that has died shows as a lost link.
     pub fn send(&self, command: Command) -> Result<(), WorkerGone> {
-        self.stop.store(false, Ordering::SeqCst);
-        self.commands.send(command).map_err(|_| WorkerGone)
+        let start = command.moves_the_robot().then(|| Start {
+            stop: self.stop.start_run(),
+            behind_a_run: self.run_going.swap(true, Ordering::SeqCst),
+        });
+        self.commands
+            .send(Queued { command, start })
+            .map_err(|_| WorkerGone)
     }
 
-    /// The operator's Stop: the running procedure stops the robot at once.
+    /// The operator's Stop: the running procedure stops the robot at once, and every run
+    /// started before it (one still queued too) stays stopped.
     pub fn raise_stop(&self) {
-        self.stop.store(true, Ordering::SeqCst);
+        self.stop.raise();
     }
 
     /// For training and tests: the virtual cell's cable is pulled.
@@ -314,9 +388,12 @@ impl RateMeter {
 }
 
 struct WorkerThread {
-    commands: Receiver<Command>,
+    commands: Receiver<Queued>,
     events: Sender<Event>,
-    stop: Arc<AtomicBool>,
+    stop: StopLatch,
+    run_going: Arc<AtomicBool>,
+    /// A run is being carried out and has not yet reported its end.
+    in_run: bool,
     cut_link: Arc<AtomicBool>,
     repaint: Box<dyn Fn() + Send>,
     last_repaint: Instant,
@@ -425,6 +502,10 @@ impl WorkerThread {
     }
 
     fn emit(&mut self, event: Event) {
+        // A run's end frees the way for the next Start before the window hears of it.
+        if self.in_run && event.ends_a_run() {
+            self.end_run();
+        }
         let urgent = !matches!(event, Event::Samples(_) | Event::Beams { .. });
         let repaint_after = if urgent { Duration::ZERO } else { LIVE_REFRESH };
         self.send(event, repaint_after);
@@ -478,12 +559,54 @@ impl WorkerThread {
             }
             Err(error) => {
                 self.cell = None;
+                self.stop.raise();
                 self.emit(Event::LinkLost(error.to_string()));
             }
         }
     }
 
-    fn handle(&mut self, command: Command) {
+    fn end_run(&mut self) {
+        self.in_run = false;
+        self.run_going.store(false, Ordering::SeqCst);
+    }
+
+    fn handle(&mut self, queued: Queued) {
+        let Queued { command, start } = queued;
+        let Some(start) = start else {
+            return self.carry_out(command, None);
+        };
+        let kind = match &command {
+            Command::Commission { .. } => RunKind::Commissioning,
+            Command::Calibrate { plan, .. } => RunKind::Calibration(plan.kind),
+            _ => RunKind::Jog,
+        };
+        if start.behind_a_run {
+            // The window starts nothing while a run goes: whatever sent this, it moves nothing,
+            // and the run that is going keeps its own end.
+            self.emit(Event::Log(format!(
+                "refused: a {} was asked for while another run was still going; nothing moved",
+                kind.describe()
+            )));
+            return;
+        }
+        self.in_run = true;
+        if start.stop.is_raised() {
+            self.emit(Event::Failed {
+                kind,
+                message: "stopped by the operator before it started; nothing moved".into(),
+            });
+        } else {
+            self.carry_out(command, Some(start.stop));
+        }
+        if self.in_run {
+            self.end_run();
+        }
+    }
+
+    /// Carries out a command. `stop` is its Start's view of the Stop: a command that moves
+    /// always has one ([`Worker::send`]); the others do not look at it.
+    fn carry_out(&mut self, command: Command, stop: Option<RunStop>) {
+        let stop = stop.unwrap_or_else(|| self.stop.start_run());
         match command {
             Command::Connect { choice, faults } => self.connect(choice, faults),
             Command::ConnectUr(connection) => self.connect_ur(*connection),
@@ -492,16 +615,20 @@ impl WorkerThread {
                     apply_receiver_faults(&mut cell.link, faults);
                 }
             }
-            Command::Commission { robot, housing } => self.commission(robot.map(|r| *r), &housing),
+            Command::Commission { robot, housing } => {
+                self.commission(robot.map(|r| *r), &housing, &stop)
+            }
             Command::PublishTcf(tcf) => self.publish_tcf(tcf),
             Command::MountPin => {
                 if let Some(cell) = self.cell.as_mut().and_then(CellLink::virtual_cell) {
                     cell.link.mount(Mounted::Pin);
                 }
             }
-            Command::Jog { delta_mm } => self.jog(JogMove::By(delta_mm.into())),
-            Command::TurnPin { pin_direction } => self.jog(JogMove::PinAlong(pin_direction.into())),
-            Command::Calibrate { plan, tool_fault } => self.calibrate(*plan, tool_fault),
+            Command::Jog { delta_mm } => self.jog(JogMove::By(delta_mm.into()), &stop),
+            Command::TurnPin { pin_direction } => {
+                self.jog(JogMove::PinAlong(pin_direction.into()), &stop)
+            }
+            Command::Calibrate { plan, tool_fault } => self.calibrate(*plan, tool_fault, &stop),
         }
     }
 
@@ -642,11 +769,11 @@ impl WorkerThread {
         }
     }
 
-    fn jog(&mut self, motion: JogMove) {
+    fn jog(&mut self, motion: JogMove, stop: &RunStop) {
         let mut edges = Vec::new();
         let mut flange = [0.0; 3];
         self.rate.restart();
-        let outcome = self.jog_inner(motion, &mut edges, &mut flange);
+        let outcome = self.jog_inner(motion, stop, &mut edges, &mut flange);
         self.rate.restart();
         if let Err(message) = outcome {
             self.fail(RunKind::Jog, message);
@@ -660,6 +787,7 @@ impl WorkerThread {
     fn jog_inner(
         &mut self,
         motion: JogMove,
+        stop: &RunStop,
         edges: &mut Vec<JogEdge>,
         flange: &mut [f64; 3],
     ) -> Result<(), String> {
@@ -684,7 +812,7 @@ impl WorkerThread {
         let mut samples_at_rest = 0usize;
         let started = Instant::now();
         loop {
-            if self.stop.load(Ordering::SeqCst) && !stop_sent {
+            if stop.is_raised() && !stop_sent {
                 stop_sent = true;
                 link.stop().map_err(|e| e.to_string())?;
             }
@@ -748,7 +876,12 @@ impl WorkerThread {
         }
     }
 
-    fn commission(&mut self, robot: Option<RobotCommissioning>, housing: &SensorBody) {
+    fn commission(
+        &mut self,
+        robot: Option<RobotCommissioning>,
+        housing: &SensorBody,
+        stop: &RunStop,
+    ) {
         let kind = RunKind::Commissioning;
         let Some(cell) = &mut self.cell else {
             self.emit(Event::Failed {
@@ -820,7 +953,8 @@ impl WorkerThread {
         guard.housing = HousingGuard::from_stations(housing, &plan.stations, &plan.pin);
         let procedure = ProcedureTrace::commissioning(&plan);
         let runner = Runner::new(plan, guard, wiring);
-        let (outcome, recording) = self.run_procedure(runner, wiring, Isometry3::identity(), None);
+        let (outcome, recording) =
+            self.run_procedure(runner, stop, wiring, Isometry3::identity(), None);
         if let Some(cell) = self.cell.as_mut().and_then(CellLink::virtual_cell) {
             cell.link.mount(Mounted::Tool);
         }
@@ -833,7 +967,7 @@ impl WorkerThread {
         }
     }
 
-    fn calibrate(&mut self, plan: CalibrationPlan, tool_fault: Option<ToolFault>) {
+    fn calibrate(&mut self, plan: CalibrationPlan, tool_fault: Option<ToolFault>, stop: &RunStop) {
         let kind = RunKind::Calibration(plan.kind);
         let Some(cell) = &mut self.cell else {
             self.emit(Event::Failed {
@@ -857,7 +991,8 @@ impl WorkerThread {
         let tool = plan.guess.flange_from_tool;
         let procedure = ProcedureTrace::calibration(&plan);
         let runner = Runner::new(plan, guard, wiring);
-        let (outcome, recording) = self.run_procedure(runner, wiring, tool, Some(sensor_from_base));
+        let (outcome, recording) =
+            self.run_procedure(runner, stop, wiring, tool, Some(sensor_from_base));
         let mut trace = TraceFile::new(self.source(), procedure, &recording);
         match &outcome {
             Ok(result) => {
@@ -883,6 +1018,7 @@ impl WorkerThread {
         });
         if let Some(reason) = lost {
             self.cell = None;
+            self.stop.raise();
             self.emit(Event::LinkLost(reason));
         }
         self.emit(Event::Failed { kind, message });
@@ -892,6 +1028,7 @@ impl WorkerThread {
     fn run_procedure<P: Plan>(
         &mut self,
         mut runner: Runner<P>,
+        stop: &RunStop,
         wiring: SensorWiring,
         flange_from_tool: Isometry3<f64>,
         sensor_from_base: Option<Isometry3<f64>>,
@@ -903,7 +1040,6 @@ impl WorkerThread {
             cell,
             cut: &self.cut_link,
         };
-        let stop = self.stop.clone();
         let mut last_progress = (usize::MAX, usize::MAX);
         let mut buffer = Vec::new();
         let mut last_flush = Instant::now();
@@ -912,7 +1048,7 @@ impl WorkerThread {
         self.rate.restart();
         let rate = &mut self.rate;
         let mut last_status = None;
-        let result = drive(&mut runner, &mut link, Some(&stop), |runner, samples| {
+        let result = drive(&mut runner, &mut link, Some(stop), |runner, samples| {
             let rate_hz = rate.add(samples);
             if let Some(last) = samples.last() {
                 last_status = Some((last.time_s, RobotStatus::of(last, rate_hz)));

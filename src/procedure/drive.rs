@@ -2,19 +2,17 @@
 //! actions into link calls, used by the command line, the tests, the benchmark and the app's
 //! worker thread. Losing the link ends the run; Stop is forwarded at once.
 
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
-
 use crate::robot::{LinkState, RobotLink, Sample};
 
-use super::{Action, Observation, Plan, ProcedureError, Runner};
+use super::{Action, Observation, Plan, ProcedureError, RunStop, Runner};
 
-/// Runs `runner` on `link` to the end. `stop` (if given) is the operator's Stop button;
-/// `on_samples` sees every batch of samples (live plots, progress).
+/// Runs `runner` on `link` to the end. `stop` (if given) is the operator's Stop as this run
+/// sees it (latched: once raised the run stops and nothing sends it on); `on_samples` sees
+/// every batch of samples (live plots, progress).
 pub fn drive<P: Plan>(
     runner: &mut Runner<P>,
     link: &mut dyn RobotLink,
-    stop: Option<&Arc<AtomicBool>>,
+    stop: Option<&RunStop>,
     mut on_samples: impl FnMut(&Runner<P>, &[Sample]),
 ) -> Result<P::Output, ProcedureError> {
     let mut samples = Vec::new();
@@ -23,9 +21,7 @@ pub fn drive<P: Plan>(
     loop {
         // Stop is forwarded between polls: a motion about to be sent is sent first (the runner
         // tracks it, then stops it), and a run that has just finished keeps its result.
-        if !stop_forwarded
-            && matches!(action, Action::Poll)
-            && stop.is_some_and(|s| s.load(Ordering::SeqCst))
+        if !stop_forwarded && matches!(action, Action::Poll) && stop.is_some_and(RunStop::is_raised)
         {
             stop_forwarded = true;
             action = runner.observe(Observation::OperatorStop);
@@ -68,7 +64,7 @@ pub fn run_plan<P: Plan>(
     guard: super::MotionGuard,
     wiring: crate::signal::SensorWiring,
     link: &mut dyn RobotLink,
-    stop: Option<&Arc<AtomicBool>>,
+    stop: Option<&RunStop>,
 ) -> (Result<P::Output, ProcedureError>, super::Recording) {
     let mut runner = Runner::new(plan, guard, wiring);
     let result = drive(&mut runner, link, stop, |_, _| {});

@@ -17,6 +17,7 @@ mod recording;
 mod runner;
 pub mod sensor_body;
 pub mod stations_check;
+mod stop;
 
 pub use calibration::{
     CalibrationKind, CalibrationPlan, CalibrationResult, CalibrationSettings, CircleSummary,
@@ -30,6 +31,7 @@ pub use drive::{drive, run_plan};
 pub use guard::{GUARD_MAX_ACCEL_MM_S2, GuardRefusal, MotionGuard};
 pub use recording::{RecordedStep, Recording};
 pub use runner::{Action, Observation, Runner, START_LIMIT_S};
+pub use stop::{RunStop, StopLatch};
 
 use thiserror::Error;
 

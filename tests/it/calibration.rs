@@ -3,8 +3,7 @@
 //!
 //! Tolerances are a few times the benchmark's targets so that fixed seeds never flake.
 
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, OnceLock};
+use std::sync::OnceLock;
 
 use nalgebra::{Isometry3, Point3, Translation3, Vector3};
 use tcfcal::files::results::CalibrationReport;
@@ -567,21 +566,27 @@ fn stop_stops_the_robot_at_once() {
     let cell = cell("ideal");
     let plan = cell.plan(CalibrationKind::Full, cell.reference.flange_from_tool);
     let mut link = cell.link.clone();
-    let stop = Arc::new(AtomicBool::new(false));
+    let stop = tcfcal::procedure::StopLatch::new();
+    let run_stop = stop.start_run();
     let mut runner = Runner::new(plan, tool_guard(&cell.commissioning), link.wiring());
     let started = link.time_s();
     let press_at = started + 1.2;
     let mut pressed_at = None;
-    let result = drive(&mut runner, &mut link, Some(&stop), |runner, samples| {
-        if let Some(last) = samples.last()
-            && last.time_s >= press_at
-            && pressed_at.is_none()
-        {
-            stop.store(true, Ordering::SeqCst);
-            pressed_at = Some(last.time_s);
-        }
-        let _ = runner;
-    });
+    let result = drive(
+        &mut runner,
+        &mut link,
+        Some(&run_stop),
+        |runner, samples| {
+            if let Some(last) = samples.last()
+                && last.time_s >= press_at
+                && pressed_at.is_none()
+            {
+                stop.raise();
+                pressed_at = Some(last.time_s);
+            }
+            let _ = runner;
+        },
+    );
     assert_eq!(result.unwrap_err(), ProcedureError::StoppedByOperator);
     let recording = runner.recording();
     let pressed = pressed_at.unwrap();

@@ -11,6 +11,7 @@ mod packaging;
 mod report;
 mod sim;
 mod stop;
+mod stop_latch;
 mod ui;
 mod ur;
 
