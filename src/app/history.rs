@@ -78,41 +78,15 @@ pub fn shows_drift(kind: EntryKind) -> bool {
 }
 
 impl Model {
-    /// The record a finished run asks for. The worker sends a run's trace before its result,
-    /// so `last_trace` is this run's.
+    /// The record a finished run asks for: the job decided what it keeps (not a run the
+    /// operator stopped, nor a refusal before anything moved) and sends it after the run's
+    /// trace, so `last_trace` is this run's.
     pub(super) fn record_effects(&self, event: &Event) -> Vec<Effect> {
-        let entry = match event {
-            Event::Commissioned(result) => Entry::commissioning(result, &self.identifiers, 0),
-            Event::Calibrated { result, .. } => Entry::calibration(
-                result,
-                (self.settings.tolerance_mm, self.settings.tolerance_deg),
-                &self.identifiers,
-                0,
-            ),
-            // A run that failed is kept with why (a failing check matters to maintenance);
-            // one the operator stopped is not a result of the tool and is not, nor a refusal
-            // before anything moved (its trace, just received, carries the same error).
-            Event::Failed { kind, message } => {
-                let stopped = matches!(
-                    self.run,
-                    super::RunState::Running {
-                        stop_requested: true,
-                        ..
-                    }
-                );
-                let ran = self
-                    .last_trace
-                    .as_ref()
-                    .is_some_and(|t| t.error.as_deref() == Some(message.as_str()));
-                let kind = match kind {
-                    _ if stopped || !ran => return Vec::new(),
-                    super::RunKind::Commissioning => EntryKind::Commissioning,
-                    super::RunKind::Calibration(k) => EntryKind::of_calibration(*k),
-                    super::RunKind::Jog => return Vec::new(),
-                };
-                Entry::failed(kind, message, &self.identifiers, 0)
-            }
-            _ => return Vec::new(),
+        let Event::Record(run) = event else {
+            return Vec::new();
+        };
+        let Some(entry) = Entry::of_run(run, 0) else {
+            return Vec::new();
         };
         vec![Effect::Record(Box::new(Record {
             entry,

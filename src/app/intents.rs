@@ -216,6 +216,7 @@ impl Model {
                 Command::Commission {
                     robot: None,
                     housing,
+                    ids: self.identifiers.clone(),
                 },
             );
         }
@@ -249,6 +250,7 @@ impl Model {
                     first_move,
                 })),
                 housing,
+                ids: self.identifiers.clone(),
             },
         )
     }
@@ -289,6 +291,7 @@ impl Model {
             Command::Calibrate {
                 plan: Box::new(plan),
                 tool_fault: fault,
+                ids: self.identifiers.clone(),
             },
         )
     }

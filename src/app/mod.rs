@@ -971,6 +971,8 @@ impl Model {
                 self.jog_edges.extend(edges);
             }
             Event::Trace(trace) => self.last_trace = Some(trace),
+            // Kept by the shell (`record_effects`).
+            Event::Record(_) => {}
             Event::Log(line) => self.log_line(line),
         }
     }

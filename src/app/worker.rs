@@ -17,16 +17,14 @@ use std::time::{Duration, Instant};
 
 use nalgebra::Isometry3;
 
-use super::{CellChoice, CellInfo, InjectedFaults, RobotInfo, RunKind, UrConnection};
-use crate::files::results::CalibrationReport;
-use crate::files::trace::{ProcedureTrace, TraceFile};
+use super::{CellChoice, CellInfo, Identifiers, InjectedFaults, RobotInfo, RunKind, UrConnection};
+use crate::files::trace::TraceFile;
 use crate::geometry::Beam;
-use crate::procedure::Recording;
 use crate::procedure::jog::{JogMove, jog_motion};
-use crate::procedure::sensor_body::{HousingGuard, SensorBody};
+use crate::procedure::sensor_body::SensorBody;
 use crate::procedure::{
-    CalibrationPlan, CalibrationResult, CommissioningPlan, CommissioningResult,
-    CommissioningSettings, JogStation, PinGeometry, Plan, RunStop, Runner, StopLatch, drive,
+    CalibrationPlan, CalibrationResult, CommissioningResult, JogStation, PinGeometry, RunStop,
+    RunView, StopLatch,
 };
 use crate::robot::{
     LinkError, LinkState, Motion, MotionId, RobotLink, RobotMode, SafetyStatus, Sample,
@@ -36,6 +34,8 @@ use crate::signal::SensorWiring;
 use crate::sim::technician::{self, Technician};
 use crate::sim::{Mounted, Pacing, Scenario, SimLink, ToolFault};
 use crate::ur::UrLink;
+use crate::workflow::job::{Commissioning, FirstMoveCheck, Job, Watch};
+use crate::workflow::{NotRecorded, RunRecord, RunRecorder};
 
 /// What the app asks the worker to do.
 #[derive(Debug, Clone, PartialEq)]
@@ -55,6 +55,8 @@ pub enum Command {
     Commission {
         robot: Option<Box<RobotCommissioning>>,
         housing: SensorBody,
+        /// The names the run is recorded under.
+        ids: Identifiers,
     },
     /// The virtual cell's technician mounts the calibration pin (manual commissioning; on a
     /// robot the technician does it by hand, and this does nothing).
@@ -70,6 +72,8 @@ pub enum Command {
     Calibrate {
         plan: Box<CalibrationPlan>,
         tool_fault: Option<ToolFault>,
+        /// The names the run is recorded under.
+        ids: Identifiers,
     },
 }
 
@@ -167,6 +171,8 @@ pub enum Event {
     },
     /// The trace of the run that just ended (samples, steps, result or error).
     Trace(Box<TraceFile>),
+    /// What the history is to keep of the run that just ended (after its trace).
+    Record(Box<RunRecord>),
     Log(String),
 }
 
@@ -188,6 +194,7 @@ impl Event {
             | Event::Samples(_)
             | Event::Progress(_)
             | Event::Trace(_)
+            | Event::Record(_)
             | Event::Log(_) => false,
         }
     }
@@ -305,6 +312,8 @@ struct UrCell {
     link: UrLink,
     host: String,
     wiring: SensorWiring,
+    /// The arm's model as the dashboard tells it (`None`: it does not), for the reach check.
+    model: Option<String>,
 }
 
 /// The link the worker owns: the virtual cell or a UR robot.
@@ -615,9 +624,11 @@ impl WorkerThread {
                     apply_receiver_faults(&mut cell.link, faults);
                 }
             }
-            Command::Commission { robot, housing } => {
-                self.commission(robot.map(|r| *r), &housing, &stop)
-            }
+            Command::Commission {
+                robot,
+                housing,
+                ids,
+            } => self.commission(robot.map(|r| *r), &housing, &ids, &stop),
             Command::PublishTcf(tcf) => self.publish_tcf(tcf),
             Command::MountPin => {
                 if let Some(cell) = self.cell.as_mut().and_then(CellLink::virtual_cell) {
@@ -628,7 +639,11 @@ impl WorkerThread {
             Command::TurnPin { pin_direction } => {
                 self.jog(JogMove::PinAlong(pin_direction.into()), &stop)
             }
-            Command::Calibrate { plan, tool_fault } => self.calibrate(*plan, tool_fault, &stop),
+            Command::Calibrate {
+                plan,
+                tool_fault,
+                ids,
+            } => self.calibrate(*plan, tool_fault, &ids, &stop),
         }
     }
 
@@ -648,7 +663,7 @@ impl WorkerThread {
         };
         let controller = link.controller_version();
         let frequency_hz = link.frequency_hz();
-        let (model, polyscope_version, robot_mode, safety_mode) = match link.dashboard() {
+        let (arm, model, polyscope_version, robot_mode, safety_mode) = match link.dashboard() {
             Some(d) => {
                 let ask = |r: Result<String, crate::ur::dashboard::DashboardError>| {
                     r.unwrap_or_else(|e| format!("unknown ({e})"))
@@ -658,26 +673,31 @@ impl WorkerThread {
                 use crate::ur::dashboard::Command;
                 match d.polyscope_version() {
                     Ok(software) => {
-                        let model = if Command::GetRobotModel.available_in(&software) {
-                            ask(d.robot_model())
-                        } else {
-                            "unknown (PolyScope before 3.12 / 5.6 does not tell)".to_owned()
+                        let asked = Command::GetRobotModel
+                            .available_in(&software)
+                            .then(|| d.robot_model());
+                        let arm = asked.as_ref().and_then(|r| r.as_ref().ok().cloned());
+                        let model = match asked {
+                            Some(answer) => ask(answer),
+                            None => {
+                                "unknown (PolyScope before 3.12 / 5.6 does not tell)".to_owned()
+                            }
                         };
                         let mode = ask(d.robot_mode().map(|m| m.to_string()));
                         let safety = ask(d.safety_for(&software).map(|s| s.to_string()));
-                        (model, software.text, mode, safety)
+                        (arm, model, software.text, mode, safety)
                     }
                     Err(e) => {
                         let version = format!("unknown ({e})");
                         let mode = ask(d.robot_mode().map(|m| m.to_string()));
                         let safety = ask(d.safety_mode().map(|s| s.to_string()));
-                        (version.clone(), version, mode, safety)
+                        (None, version.clone(), version, mode, safety)
                     }
                 }
             }
             None => {
                 let none = || "unknown (no dashboard)".to_string();
-                (none(), none(), none(), none())
+                (None, none(), none(), none(), none())
             }
         };
         let info = CellInfo {
@@ -708,6 +728,7 @@ impl WorkerThread {
             link,
             host,
             wiring: connection.wiring,
+            model: arm,
         })));
         self.emit(Event::Connected(Box::new(info)));
     }
@@ -880,6 +901,7 @@ impl WorkerThread {
         &mut self,
         robot: Option<RobotCommissioning>,
         housing: &SensorBody,
+        ids: &Identifiers,
         stop: &RunStop,
     ) {
         let kind = RunKind::Commissioning;
@@ -891,45 +913,30 @@ impl WorkerThread {
             return;
         };
         let wiring = cell.wiring();
-        let first_move = robot.as_ref().map(|r| r.first_move);
-        let (stations, pin) = match (cell, robot) {
+        let request = match (cell, robot) {
             (CellLink::Virtual(cell), None) => {
                 // The simulated technician mounts the pin and jogs it near A, B, C, D.
                 cell.link.mount(Mounted::Pin);
                 let pin = technician::pin_geometry(&cell.scenario);
                 let truth = cell.link.ground_truth_for_tests_and_training();
-                (cell.technician.jog_stations(&truth, &pin), pin)
-            }
-            (CellLink::Ur(cell), Some(robot)) => {
-                // The flange may have been jogged since the screen showed the first move:
-                // it runs as shown or not at all.
-                let plan =
-                    crate::workflow::job::commissioning_plan(robot.stations, robot.pin, wiring);
-                let now = match fresh_sample(&mut cell.link) {
-                    Ok(sample) => crate::procedure::stations_check::first_move(
-                        &plan,
-                        &sample.base_from_flange,
-                    ),
-                    Err(why) => Err(why),
-                };
-                match now {
-                    Ok(now)
-                        if now.speed_mm_s <= robot.first_move.speed_mm_s
-                            && now.distance_mm <= robot.first_move.distance_mm + 10.0 => {}
-                    Ok(_) => {
-                        self.fail(
-                            kind,
-                            "the robot moved since Start was pressed: check where it is and press Start again".into(),
-                        );
-                        return;
-                    }
-                    Err(why) => {
-                        self.fail(kind, why);
-                        return;
-                    }
+                Commissioning {
+                    stations: cell.technician.jog_stations(&truth, &pin),
+                    pin,
+                    wiring,
+                    housing: *housing,
+                    first_move: None,
                 }
-                (robot.stations, robot.pin)
             }
+            (CellLink::Ur(cell), Some(robot)) => Commissioning {
+                stations: robot.stations,
+                pin: robot.pin,
+                wiring,
+                housing: *housing,
+                first_move: Some(FirstMoveCheck {
+                    model: cell.model.clone(),
+                    shown: Some(robot.first_move),
+                }),
+            },
             _ => {
                 self.fail(
                     kind,
@@ -938,36 +945,32 @@ impl WorkerThread {
                 return;
             }
         };
-        let mut plan = CommissioningPlan {
-            stations,
-            pin,
-            wiring,
-            settings: CommissioningSettings::default(),
+        let mut watch = self.live_watch(wiring, Isometry3::identity(), None);
+        let Some((run, records)) =
+            self.run_job(stop, ids, &mut watch, |job| job.commission(&request))
+        else {
+            return self.fail(
+                kind,
+                "no cell is connected; connect first (screen 1)".into(),
+            );
         };
-        if let Some(first) = &first_move {
-            plan.settings.approach_speed_mm_s = first.speed_mm_s;
-        }
-        let mut guard = plan.guard();
-        // The housing as the stations place it: a move that would bring the pin into a head
-        // or the base plate ends the run before it is sent.
-        guard.housing = HousingGuard::from_stations(housing, &plan.stations, &plan.pin);
-        let procedure = ProcedureTrace::commissioning(&plan);
-        let runner = Runner::new(plan, guard, wiring);
-        let (outcome, recording) =
-            self.run_procedure(runner, stop, wiring, Isometry3::identity(), None);
         if let Some(cell) = self.cell.as_mut().and_then(CellLink::virtual_cell) {
             cell.link.mount(Mounted::Tool);
         }
-        let mut trace = TraceFile::new(self.source(), procedure, &recording);
-        trace.error = outcome.as_ref().err().cloned();
-        self.emit(Event::Trace(Box::new(trace)));
-        match outcome {
+        self.report_run(run.trace, records);
+        match run.result {
             Ok(result) => self.emit(Event::Commissioned(Box::new(result))),
-            Err(message) => self.fail(kind, message),
+            Err(error) => self.fail(kind, error.to_string()),
         }
     }
 
-    fn calibrate(&mut self, plan: CalibrationPlan, tool_fault: Option<ToolFault>, stop: &RunStop) {
+    fn calibrate(
+        &mut self,
+        plan: CalibrationPlan,
+        tool_fault: Option<ToolFault>,
+        ids: &Identifiers,
+        stop: &RunStop,
+    ) {
         let kind = RunKind::Calibration(plan.kind);
         let Some(cell) = &mut self.cell else {
             self.emit(Event::Failed {
@@ -985,28 +988,90 @@ impl WorkerThread {
                 .ground_truth_for_tests_and_training()
                 .flange_from_tool
         });
-        let wiring = plan.wiring;
-        let guard = crate::procedure::MotionGuard::around(plan.frame.origin(), plan.frame.z_axis());
         let sensor_from_base = plan.frame.base_from_sensor.inverse();
-        let tool = plan.guess.flange_from_tool;
-        let procedure = ProcedureTrace::calibration(&plan);
-        let runner = Runner::new(plan, guard, wiring);
-        let (outcome, recording) =
-            self.run_procedure(runner, stop, wiring, tool, Some(sensor_from_base));
-        let mut trace = TraceFile::new(self.source(), procedure, &recording);
-        match &outcome {
-            Ok(result) => {
-                trace.result = serde_json::to_value(CalibrationReport::new(result)).ok();
-            }
-            Err(message) => trace.error = Some(message.clone()),
-        }
-        self.emit(Event::Trace(Box::new(trace)));
-        match outcome {
+        let mut watch = self.live_watch(
+            plan.wiring,
+            plan.guess.flange_from_tool,
+            Some(sensor_from_base),
+        );
+        let Some((run, records)) = self.run_job(stop, ids, &mut watch, |job| job.calibrate(plan))
+        else {
+            return self.fail(
+                kind,
+                "no cell is connected; connect first (screen 1)".into(),
+            );
+        };
+        self.report_run(run.trace, records);
+        match run.result {
             Ok(result) => self.emit(Event::Calibrated {
                 result: Box::new(result),
                 truth,
             }),
-            Err(message) => self.fail(kind, message),
+            Err(error) => self.fail(kind, error.to_string()),
+        }
+    }
+
+    /// The live plots and progress of a run, fed to the window as it goes.
+    fn live_watch(
+        &mut self,
+        wiring: SensorWiring,
+        flange_from_tool: Isometry3<f64>,
+        sensor_from_base: Option<Isometry3<f64>>,
+    ) -> LiveWatch {
+        self.rate.restart();
+        LiveWatch {
+            events: self.events.clone(),
+            wiring,
+            flange_from_tool,
+            sensor_from_base,
+            rate: std::mem::take(&mut self.rate),
+            buffer: Vec::new(),
+            last_progress: (usize::MAX, usize::MAX),
+            last_flush: Instant::now(),
+            last_status: None,
+        }
+    }
+
+    /// Runs one run of the job on the link, `watch` showing it; its outcome and the records
+    /// it made for the history.
+    fn run_job<T>(
+        &mut self,
+        stop: &RunStop,
+        ids: &Identifiers,
+        watch: &mut LiveWatch,
+        run: impl FnOnce(&mut Job<'_>) -> T,
+    ) -> Option<(T, Vec<RunRecord>)> {
+        let source = self.source();
+        let cell = self.cell.as_mut()?;
+        let mut link = Unpluggable {
+            cell,
+            cut: &self.cut_link,
+        };
+        let mut records = Kept::default();
+        let mut shown = Shown {
+            watch: &mut *watch,
+            repaint: &self.repaint,
+        };
+        let outcome = run(&mut Job {
+            link: &mut link,
+            stop: Some(stop),
+            watch: &mut shown,
+            recorder: &mut records,
+            ids,
+            source: &source,
+        });
+        self.rate = std::mem::take(&mut watch.rate);
+        Some((outcome, records.0))
+    }
+
+    /// The run's trace, then what it asks the history to keep (the model pairs each record
+    /// with the trace it just received).
+    fn report_run(&mut self, trace: Option<TraceFile>, records: Vec<RunRecord>) {
+        if let Some(trace) = trace {
+            self.emit(Event::Trace(Box::new(trace)));
+        }
+        for record in records {
+            self.emit(Event::Record(Box::new(record)));
         }
     }
 
@@ -1024,74 +1089,6 @@ impl WorkerThread {
         self.emit(Event::Failed { kind, message });
     }
 
-    /// Drives one procedure to its end, streaming samples and progress.
-    fn run_procedure<P: Plan>(
-        &mut self,
-        mut runner: Runner<P>,
-        stop: &RunStop,
-        wiring: SensorWiring,
-        flange_from_tool: Isometry3<f64>,
-        sensor_from_base: Option<Isometry3<f64>>,
-    ) -> (Result<P::Output, String>, Recording) {
-        let Some(cell) = self.cell.as_mut() else {
-            return (Err("no cell is connected".into()), Recording::default());
-        };
-        let mut link = Unpluggable {
-            cell,
-            cut: &self.cut_link,
-        };
-        let mut last_progress = (usize::MAX, usize::MAX);
-        let mut buffer = Vec::new();
-        let mut last_flush = Instant::now();
-        let events = self.events.clone();
-        let repaint = &self.repaint;
-        self.rate.restart();
-        let rate = &mut self.rate;
-        let mut last_status = None;
-        let result = drive(&mut runner, &mut link, Some(stop), |runner, samples| {
-            let rate_hz = rate.add(samples);
-            if let Some(last) = samples.last() {
-                last_status = Some((last.time_s, RobotStatus::of(last, rate_hz)));
-            }
-            for sample in samples {
-                buffer.push(LiveSample::from_robot(
-                    sample,
-                    wiring,
-                    &flange_from_tool,
-                    sensor_from_base.as_ref(),
-                ));
-            }
-            let recording = runner.recording();
-            let progress = (recording.steps.len(), recording.finished_steps());
-            if progress != last_progress {
-                last_progress = progress;
-                let steps = progress_of(runner.plan(), recording);
-                let _ = events.send(Event::Samples(std::mem::take(&mut buffer)));
-                let _ = events.send(Event::Progress(steps));
-            }
-            if buffer.len() >= 2000 || last_flush.elapsed() > Duration::from_millis(15) {
-                last_flush = Instant::now();
-                let blocked = buffer.last().map(|s| s.blocked);
-                let _ = events.send(Event::Samples(std::mem::take(&mut buffer)));
-                // The pose too (the samples carry only a point): the sensor drawing's pin.
-                if let (Some((time_s, status)), Some(blocked)) = (last_status, blocked) {
-                    let _ = events.send(Event::Beams {
-                        time_s,
-                        blocked,
-                        status,
-                    });
-                }
-                repaint();
-            }
-        });
-        let _ = events.send(Event::Samples(buffer));
-        let _ = events.send(Event::Progress(progress_of(
-            runner.plan(),
-            runner.recording(),
-        )));
-        (result.map_err(|e| e.to_string()), runner.into_recording())
-    }
-
     fn source(&self) -> String {
         self.cell
             .as_ref()
@@ -1099,8 +1096,8 @@ impl WorkerThread {
     }
 }
 
-fn progress_of<P: Plan>(plan: &P, recording: &crate::procedure::Recording) -> Vec<StepProgress> {
-    recording
+fn progress_of(run: &dyn RunView) -> Vec<StepProgress> {
+    run.recording()
         .steps
         .iter()
         .map(|s| StepProgress {
@@ -1108,9 +1105,108 @@ fn progress_of<P: Plan>(plan: &P, recording: &crate::procedure::Recording) -> Ve
             sent_s: s.sent_s,
             over_s: s.over_s,
             circle: matches!(s.step.motion, Motion::Circle(_)),
-            point: plan.point_of(s.step.tag),
+            point: run.point_of(s.step.tag),
         })
         .collect()
+}
+
+/// What the window is shown of a run as it goes: the live samples, the progress list, the
+/// robot's pose and rate, handed over every 15 ms and at each new step.
+struct LiveWatch {
+    events: Sender<Event>,
+    wiring: SensorWiring,
+    flange_from_tool: Isometry3<f64>,
+    sensor_from_base: Option<Isometry3<f64>>,
+    rate: RateMeter,
+    buffer: Vec<LiveSample>,
+    last_progress: (usize, usize),
+    last_flush: Instant,
+    last_status: Option<(f64, RobotStatus)>,
+}
+
+impl LiveWatch {
+    /// Takes in a batch of samples; true when the window should be woken.
+    fn samples(&mut self, run: &dyn RunView, samples: &[Sample]) -> bool {
+        let rate_hz = self.rate.add(samples);
+        if let Some(last) = samples.last() {
+            self.last_status = Some((last.time_s, RobotStatus::of(last, rate_hz)));
+        }
+        for sample in samples {
+            self.buffer.push(LiveSample::from_robot(
+                sample,
+                self.wiring,
+                &self.flange_from_tool,
+                self.sensor_from_base.as_ref(),
+            ));
+        }
+        let recording = run.recording();
+        let progress = (recording.steps.len(), recording.finished_steps());
+        if progress != self.last_progress {
+            self.last_progress = progress;
+            let _ = self
+                .events
+                .send(Event::Samples(std::mem::take(&mut self.buffer)));
+            let _ = self.events.send(Event::Progress(progress_of(run)));
+        }
+        if self.buffer.len() >= 2000 || self.last_flush.elapsed() > LIVE_REFRESH {
+            self.last_flush = Instant::now();
+            let blocked = self.buffer.last().map(|s| s.blocked);
+            let _ = self
+                .events
+                .send(Event::Samples(std::mem::take(&mut self.buffer)));
+            // The pose too (the samples carry only a point): the sensor drawing's pin.
+            if let (Some((time_s, status)), Some(blocked)) = (self.last_status, blocked) {
+                let _ = self.events.send(Event::Beams {
+                    time_s,
+                    blocked,
+                    status,
+                });
+            }
+            return true;
+        }
+        false
+    }
+
+    /// The run's last samples and its final progress.
+    fn finished(&mut self, run: &dyn RunView) {
+        let _ = self
+            .events
+            .send(Event::Samples(std::mem::take(&mut self.buffer)));
+        let _ = self.events.send(Event::Progress(progress_of(run)));
+    }
+}
+
+/// The live watch with the window's wake-up call.
+struct Shown<'a> {
+    watch: &'a mut LiveWatch,
+    repaint: &'a (dyn Fn() + Send),
+}
+
+impl Watch for Shown<'_> {
+    fn samples(&mut self, run: &dyn RunView, samples: &[Sample]) {
+        if self.watch.samples(run, samples) {
+            (self.repaint)();
+        }
+    }
+
+    fn finished(&mut self, run: &dyn RunView) {
+        self.watch.finished(run);
+    }
+
+    fn note(&mut self, line: &str) {
+        let _ = self.watch.events.send(Event::Log(line.to_owned()));
+    }
+}
+
+/// The records a run asks the history to keep, handed to the window after its trace.
+#[derive(Default)]
+struct Kept(Vec<RunRecord>);
+
+impl RunRecorder for Kept {
+    fn record(&mut self, run: &RunRecord, _trace: Option<&TraceFile>) -> Result<(), NotRecorded> {
+        self.0.push(run.clone());
+        Ok(())
+    }
 }
 
 fn blocked(wiring: SensorWiring, sample: &Sample) -> [bool; 2] {

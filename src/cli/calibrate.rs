@@ -9,7 +9,6 @@ use serde::Serialize;
 use super::Failure;
 use crate::files::results::SensorFrameReport;
 use crate::files::results::{CalibrationReport, DeviationReport, TcfReport};
-use crate::files::trace::{ProcedureTrace, TraceFile};
 use crate::geometry::TcfDeviation;
 use crate::procedure::{CalibrationKind, CalibrationSettings, Estimator};
 use crate::sim::{Scenario, ToolFault};
@@ -236,8 +235,10 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         "virtual sensor",
         "virtual tool",
     ])?;
-    let mut cell = VirtualCell::commission(scenario, args.seed, settings)
-        .map_err(|e| Failure::Procedure(e.to_string()))?;
+    let ids = recorder.ids.clone();
+    let mut cell =
+        VirtualCell::commission_recorded(scenario, args.seed, settings, &mut recorder, &ids)
+            .map_err(|e| Failure::Procedure(e.to_string()))?;
     let fault = match fault_arg {
         FaultChoice::Given(fault) => Some(fault),
         FaultChoice::None => None,
@@ -249,32 +250,38 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         CalibrationKind::Full
     };
     let reference_tcf = cell.reference.flange_from_tool;
-    let run = cell.recalibrate(fault, kind, reference_tcf);
-    let report = run.result.as_ref().ok().map(CalibrationReport::new);
-    let study = (args.repeat > 1).then(|| {
-        let plan = cell.plan(kind, reference_tcf);
-        let guard = crate::workflow::virtual_cell::tool_guard(&cell.commissioning);
-        let total = args.repeat;
-        let show = !args.json && total >= 20;
-        let more = crate::workflow::repeat::repeat_study_with_progress(
-            &mut cell.link,
-            &plan,
-            &guard,
-            total - 1,
-            |done| {
-                // Long studies say how far they are (stderr: stdout stays the result).
-                if show && ((done + 1) % 10 == 0 || done + 1 == total) {
-                    eprint!("\rrepeat study: {}/{total} calibrations", done + 1);
-                    if done + 1 == total {
-                        eprintln!();
+    // One calibration, or a repeat study whose first calibration is the one printed.
+    let (result, trace, truth, study) =
+        if args.repeat > 1 {
+            let total = args.repeat;
+            let show = !args.json && total >= 20;
+            let repeat = cell.repeat_study(
+                fault,
+                kind,
+                reference_tcf,
+                total,
+                |done| {
+                    // Long studies say how far they are (stderr: stdout stays the result).
+                    if show && (done % 10 == 0 || done == total) {
+                        eprint!("\rrepeat study: {done}/{total} calibrations");
+                        if done == total {
+                            eprintln!();
+                        }
                     }
-                }
-            },
-        );
-        let mut results = more.results;
-        results.insert(0, run.result.clone());
-        crate::workflow::repeat::RepeatStudy::from_results(results)
-    });
+                },
+                &mut recorder,
+                &ids,
+            );
+            let study = repeat.run.study;
+            let first = study.results.first().cloned().unwrap_or(Err(
+                crate::procedure::ProcedureError::Setup("the study ran no calibration".into()),
+            ));
+            (first, repeat.run.trace, repeat.truth, Some(study))
+        } else {
+            let run = cell.recalibrate_recorded(fault, kind, reference_tcf, &mut recorder, &ids);
+            (run.result, run.trace, run.truth, None)
+        };
+    let report = result.as_ref().ok().map(CalibrationReport::new);
     let repeat_study = study.as_ref().map(|study| {
         let results = &study.results;
         RepeatReport {
@@ -286,26 +293,18 @@ pub fn run(args: &Args) -> Result<(), Failure> {
             max_error_mm: results
                 .iter()
                 .filter_map(|r| r.as_ref().ok())
-                .map(|r| TcfDeviation::between(&r.flange_from_tool, &run.truth).position_mm)
+                .map(|r| TcfDeviation::between(&r.flange_from_tool, &truth).position_mm)
                 .reduce(f64::max),
         }
     });
-    let mut trace = TraceFile::new(
-        format!("virtual cell, scenario {name}, seed {}", args.seed),
-        ProcedureTrace::calibration(&run.plan),
-        &run.recording,
-    );
-    trace.result = report.as_ref().and_then(|r| serde_json::to_value(r).ok());
-    trace.error = run.result.as_ref().err().map(|e| e.to_string());
-    if let Some(path) = &args.trace {
+    if let (Some(path), Some(trace)) = (&args.trace, &trace) {
         trace
             .write(path)
             .map_err(|e| Failure::Procedure(e.to_string()))?;
     }
-    let error_of = |f: Option<&nalgebra::Isometry3<f64>>| {
-        f.map(|f| TcfDeviation::between(f, &run.truth).into())
-    };
-    let result = run.result.as_ref().ok();
+    let error_of =
+        |f: Option<&nalgebra::Isometry3<f64>>| f.map(|f| TcfDeviation::between(f, &truth).into());
+    let applied = result.as_ref().ok();
     let job = JobReport {
         scenario: name,
         seed: args.seed,
@@ -318,18 +317,18 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         reference: CalibrationReport::new(&cell.reference),
         fault,
         recalibration: report,
-        recalibration_error: run.result.as_ref().err().map(|e| e.to_string()),
+        recalibration_error: result.as_ref().err().map(|e| e.to_string()),
         repeat_study,
         ground_truth: GroundTruthReport {
-            true_tcf: TcfReport::new(&run.truth),
-            applied_error: error_of(result.map(|r| &r.flange_from_tool)),
+            true_tcf: TcfReport::new(&truth),
+            applied_error: error_of(applied.map(|r| &r.flange_from_tool)),
             pose_lsq_error: error_of(
-                result
+                applied
                     .and_then(|r| r.pose_lsq.as_ref())
                     .map(|e| &e.flange_from_tool),
             ),
             timing_error: error_of(
-                result
+                applied
                     .and_then(|r| r.timing.as_ref())
                     .map(|e| &e.flange_from_tool),
             ),
@@ -342,58 +341,12 @@ pub fn run(args: &Args) -> Result<(), Failure> {
     } else {
         super::print_out(&job_table(&job));
     }
-    record_job(&mut recorder, &cell, &run, study.as_ref(), &trace)?;
-    match &run.result {
+    recorder.finish()?;
+    match &result {
         Ok(_) => Ok(()),
         Err(error) => Err(Failure::Procedure(format!(
             "the recalibration failed: {error}"
         ))),
-    }
-}
-
-/// Records what the job did, each run with its trace: the commissioning, the reference, and
-/// the calibration (or the repeat study, with the trace of its first run).
-fn record_job(
-    recorder: &mut super::history::Recorder,
-    cell: &VirtualCell,
-    run: &crate::workflow::virtual_cell::Recalibration,
-    study: Option<&crate::workflow::repeat::RepeatStudy>,
-    trace: &TraceFile,
-) -> Result<(), Failure> {
-    use crate::history::{Entry, EntryKind};
-    let tolerance = (cell.settings.tolerance_mm, cell.settings.tolerance_deg);
-    let ids = recorder.ids.clone();
-    let source = trace.source.clone();
-    let (plan, recording) = &cell.commissioning_run;
-    let commissioning = TraceFile::new(
-        source.clone(),
-        ProcedureTrace::commissioning(plan),
-        recording,
-    );
-    recorder.record(
-        Entry::commissioning(&cell.commissioning, &ids, 0),
-        Some(&commissioning),
-    )?;
-    let (plan, recording) = &cell.reference_run;
-    let mut reference = TraceFile::new(source, ProcedureTrace::calibration(plan), recording);
-    reference.result = serde_json::to_value(CalibrationReport::new(&cell.reference)).ok();
-    recorder.record(
-        Entry::calibration(&cell.reference, tolerance, &ids, 0),
-        Some(&reference),
-    )?;
-    let entry = match (study, &run.result) {
-        (Some(study), _) => Entry::repeat(study, tolerance, &ids, 0),
-        (None, Ok(result)) => Some(Entry::calibration(result, tolerance, &ids, 0)),
-        (None, Err(e)) => Some(Entry::failed(
-            EntryKind::of_calibration(run.plan.kind),
-            &e.to_string(),
-            &ids,
-            0,
-        )),
-    };
-    match entry {
-        Some(entry) => recorder.record(entry, Some(trace)),
-        None => Ok(()),
     }
 }
 

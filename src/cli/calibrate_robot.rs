@@ -11,12 +11,11 @@ use serde::Serialize;
 use super::Failure;
 use crate::files::results::CalibrationReport;
 use crate::files::results::SensorFrameReport;
-use crate::files::trace::{ProcedureTrace, TraceFile};
-use crate::history::{Entry, EntryKind};
+use crate::procedure::sensor_body::SensorBody;
 use crate::procedure::{CalibrationKind, CalibrationSettings};
 use crate::ur::UrLink;
 use crate::ur::setup::{UrConnection, UrSetup};
-use crate::workflow::job;
+use crate::workflow::job::{self, Commissioning, FirstMoveCheck, Job, JobError, Watch};
 
 /// The options of a job on a robot.
 #[derive(Debug, clap::Args)]
@@ -64,9 +63,36 @@ pub struct RobotArgs {
     /// watchdog), ms: 100 suits a direct cable, more a busy network or laptop
     #[arg(long, default_value_t = 100.0)]
     watchdog_ms: f64,
+    /// The sensor housing (from its drawing), as the app's "Sensor housing" fields: from the
+    /// beams' crossing to the inner face of each emitter and receiver head, along its beam, mm.
+    /// The automatic sweep is refused before it moves if it would bring the pin within 5 mm of
+    /// a head or the base plate (2 mm plus the stations' 3 mm uncertainty)
+    #[arg(long, value_name = "MM", default_value_t = SensorBody::default().heads_from_crossing_mm)]
+    housing_heads_from_crossing_mm: f64,
+    /// The sensor housing: each head's width across its beam and depth along it, mm
+    #[arg(long, value_name = "MM", default_value_t = SensorBody::default().head_size_mm)]
+    housing_head_size_mm: f64,
+    /// The sensor housing: how far the heads rise above the beams, mm
+    #[arg(long, value_name = "MM", default_value_t = SensorBody::default().heads_above_beams_mm)]
+    housing_heads_above_beams_mm: f64,
+    /// The sensor housing: the free depth under the beams, down to the base plate, mm
+    #[arg(long, value_name = "MM", default_value_t = SensorBody::default().free_depth_mm)]
+    housing_free_depth_mm: f64,
     /// Do not wait for Enter at the tool changes (pin and tool are changed otherwise)
     #[arg(long)]
     yes: bool,
+}
+
+impl RobotArgs {
+    /// The sensor housing as typed.
+    fn housing(&self) -> SensorBody {
+        SensorBody {
+            heads_from_crossing_mm: self.housing_heads_from_crossing_mm,
+            head_size_mm: self.housing_head_size_mm,
+            heads_above_beams_mm: self.housing_heads_above_beams_mm,
+            free_depth_mm: self.housing_free_depth_mm,
+        }
+    }
 }
 
 #[derive(Debug, Serialize)]
@@ -95,17 +121,13 @@ fn ask(yes: bool, what: &str) -> Result<(), Failure> {
     }
 }
 
-/// The flange pose of the robot's latest sample (waits up to a second for one).
-fn current_flange(link: &mut UrLink) -> Result<nalgebra::Isometry3<f64>, Failure> {
-    use crate::robot::RobotLink;
-    link.next_sample(std::time::Duration::from_secs(1))
-        .map_err(|e| Failure::Procedure(format!("reading where the robot is: {e}")))?
-        .map(|sample| sample.base_from_flange)
-        .ok_or_else(|| {
-            Failure::Procedure(
-                "the robot sent no position within 1 s of connecting; check the network".into(),
-            )
-        })
+/// The command line following a run: the first move as it will run, said on stderr.
+struct Notes;
+
+impl Watch for Notes {
+    fn note(&mut self, line: &str) {
+        eprintln!("tcfcal: {line}");
+    }
 }
 
 pub fn run(host: &str, args: &super::calibrate::Args, r: &RobotArgs) -> Result<(), Failure> {
@@ -140,8 +162,8 @@ pub fn run(host: &str, args: &super::calibrate::Args, r: &RobotArgs) -> Result<(
         pin_length_mm: r.pin_length_mm,
         stations: [None; 4],
         watchdog_ms: r.watchdog_ms,
-        // No manual jog from the command line: the housing is not needed.
-        sensor_body: Default::default(),
+        // The same housing the app's form holds: the sweep must clear it.
+        sensor_body: r.housing(),
     };
     let UrConnection {
         options,
@@ -149,8 +171,20 @@ pub fn run(host: &str, args: &super::calibrate::Args, r: &RobotArgs) -> Result<(
         taught_tcf: taught,
         half_width_mm,
         pin,
+        sensor_body,
         ..
     } = setup.validate().map_err(Failure::BadInput)?;
+    // The sweeps the stations give, against the guard and the housing, before connecting:
+    // a commissioning that would run into the sensor is refused before anything moves.
+    let mut request = Commissioning {
+        stations,
+        pin,
+        wiring,
+        housing: sensor_body,
+        first_move: None,
+    };
+    job::check_commissioning(&request)
+        .map_err(|why| Failure::BadInput(format!("{}: {why}", stations_path.display())))?;
     let mut recorder = args
         .history
         .recorder([&format!("robot {host}"), "sensor", "tool"])?;
@@ -161,6 +195,21 @@ pub fn run(host: &str, args: &super::calibrate::Args, r: &RobotArgs) -> Result<(
     if let Some(warning) = link.robot_messages().warning() {
         eprintln!("tcfcal: warning: {warning}");
     }
+    // Which arm it is: the stations are checked against its reach before the first motion,
+    // and the first move from where the flange is (a long one runs slowly).
+    request.first_move = Some(FirstMoveCheck {
+        model: link.dashboard().and_then(|d| d.robot_model().ok()),
+        shown: None,
+    });
+    let source = format!("robot {host}");
+    let mut job = Job {
+        link: &mut link,
+        stop: None,
+        watch: &mut Notes,
+        recorder: &mut recorder,
+        ids: &ids,
+        source: &source,
+    };
 
     ask(
         r.yes,
@@ -169,32 +218,15 @@ pub fn run(host: &str, args: &super::calibrate::Args, r: &RobotArgs) -> Result<(
             pin.diameter_mm, pin.length_mm
         ),
     )?;
-    let mut plan = job::commissioning_plan(stations, pin, wiring);
-    // Where the flange is now and which arm it is: the stations are checked against both
-    // before the first motion, and a long first move runs slowly.
-    let model = link.dashboard().and_then(|d| d.robot_model().ok());
-    let flange_now = current_flange(&mut link)?;
-    let first =
-        crate::procedure::stations_check::plan_first_move(&mut plan, &flange_now, model.as_deref())
-            .map_err(|why| Failure::BadInput(format!("{}: {why}", stations_path.display())))?;
-    eprintln!("tcfcal: {}", first.describe());
-    let (commissioning, recording) = job::commission(&mut link, plan.clone());
-    let mut trace = TraceFile::new(
-        format!("robot {host}"),
-        ProcedureTrace::commissioning(&plan),
-        &recording,
-    );
-    let commissioning = match commissioning {
-        Ok(c) => {
-            recorder.record(Entry::commissioning(&c, &ids, 0), Some(&trace))?;
-            c
+    let commissioning = match job.commission(&request).result {
+        Ok(c) => c,
+        Err(JobError::Refused(why)) => {
+            return Err(Failure::BadInput(format!(
+                "{}: {why}",
+                stations_path.display()
+            )));
         }
-        Err(e) => {
-            trace.error = Some(e.to_string());
-            let entry = Entry::failed(EntryKind::Commissioning, &e.to_string(), &ids, 0);
-            recorder.record(entry, Some(&trace))?;
-            return Err(Failure::Procedure(format!("commissioning failed: {e}")));
-        }
+        Err(e) => return Err(Failure::Procedure(format!("commissioning failed: {e}"))),
     };
 
     ask(
@@ -206,31 +238,10 @@ pub fn run(host: &str, args: &super::calibrate::Args, r: &RobotArgs) -> Result<(
         ..CalibrationSettings::default()
     };
     let plan = job::reference_plan(&commissioning, wiring, taught, half_width_mm, settings);
-    let (reference, recording) = job::calibrate(&mut link, &commissioning, plan.clone());
-    let tolerance = (settings.tolerance_mm, settings.tolerance_deg);
-    let mut trace = TraceFile::new(
-        format!("robot {host}"),
-        ProcedureTrace::calibration(&plan),
-        &recording,
-    );
-    let reference = match reference {
-        Ok(reference) => {
-            trace.result = serde_json::to_value(CalibrationReport::new(&reference)).ok();
-            recorder.record(
-                Entry::calibration(&reference, tolerance, &ids, 0),
-                Some(&trace),
-            )?;
-            reference
-        }
-        Err(e) => {
-            trace.error = Some(e.to_string());
-            let entry = Entry::failed(EntryKind::Reference, &e.to_string(), &ids, 0);
-            recorder.record(entry, Some(&trace))?;
-            return Err(Failure::Procedure(format!(
-                "the reference calibration failed: {e}"
-            )));
-        }
-    };
+    let reference = job
+        .calibrate(plan)
+        .result
+        .map_err(|e| Failure::Procedure(format!("the reference calibration failed: {e}")))?;
 
     ask(
         r.yes,
@@ -250,16 +261,10 @@ pub fn run(host: &str, args: &super::calibrate::Args, r: &RobotArgs) -> Result<(
         half_width_mm,
         settings,
     );
-    let (result, recording) = job::calibrate(&mut link, &commissioning, plan.clone());
+    let run = job.calibrate(plan);
+    let result = run.result;
     let report = result.as_ref().ok().map(CalibrationReport::new);
-    let mut trace = TraceFile::new(
-        format!("robot {host}"),
-        ProcedureTrace::calibration(&plan),
-        &recording,
-    );
-    trace.result = report.as_ref().and_then(|r| serde_json::to_value(r).ok());
-    trace.error = result.as_ref().err().map(|e| e.to_string());
-    if let Some(path) = &args.trace {
+    if let (Some(path), Some(trace)) = (&args.trace, &run.trace) {
         trace
             .write(path)
             .map_err(|e| Failure::Procedure(e.to_string()))?;
@@ -297,11 +302,7 @@ pub fn run(host: &str, args: &super::calibrate::Args, r: &RobotArgs) -> Result<(
         }
         super::print_out(&out);
     }
-    let entry = match &result {
-        Ok(result) => Entry::calibration(result, tolerance, &ids, 0),
-        Err(e) => Entry::failed(EntryKind::of_calibration(kind), &e.to_string(), &ids, 0),
-    };
-    recorder.record(entry, Some(&trace))?;
+    recorder.finish()?;
     result
         .map(|_| ())
         .map_err(|e| Failure::Procedure(format!("the recalibration failed: {e}")))

@@ -9,6 +9,7 @@ use super::Failure;
 use crate::app::Identifiers;
 use crate::files::results::{DeviationReport, TcfReport, num};
 use crate::history::{Entry, EntryKind, Filter, HistoryDb, TraceState};
+use crate::workflow::{NotRecorded, RunRecord, RunRecorder};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -56,6 +57,8 @@ pub struct RecordArgs {
 pub struct Recorder {
     db: Option<HistoryDb>,
     pub ids: Identifiers,
+    /// The first run the history did not keep.
+    not_recorded: Option<NotRecorded>,
 }
 
 fn open(db: &Option<PathBuf>) -> Result<HistoryDb, Failure> {
@@ -93,26 +96,47 @@ impl RecordArgs {
         } else {
             Some(open(&self.db)?)
         };
-        Ok(Recorder { db, ids })
+        Ok(Recorder {
+            db,
+            ids,
+            not_recorded: None,
+        })
     }
 }
 
 impl Recorder {
-    /// Records a run (stamped now) with its trace; a failed write ends the command with
+    /// Ends the command's recording: a run the history did not keep ends the command with
     /// status 1 after its result was printed.
-    pub fn record(
+    pub fn finish(&self) -> Result<(), Failure> {
+        match &self.not_recorded {
+            Some(why) => Err(Failure::Procedure(why.to_string())),
+            None => Ok(()),
+        }
+    }
+}
+
+impl RunRecorder for Recorder {
+    /// Records a run (stamped now) with its trace; the first failure is kept for
+    /// [`Recorder::finish`] and the job goes on.
+    fn record(
         &mut self,
-        entry: Entry,
+        run: &RunRecord,
         trace: Option<&crate::files::trace::TraceFile>,
-    ) -> Result<(), Failure> {
+    ) -> Result<(), NotRecorded> {
         let Some(db) = &mut self.db else {
             return Ok(());
         };
-        let mut entry = entry;
-        entry.time_unix_s = crate::history::now_unix_s();
-        db.record(&entry, trace)
+        let Some(entry) = Entry::of_run(run, crate::history::now_unix_s()) else {
+            return Ok(());
+        };
+        let outcome = db
+            .record(&entry, trace)
             .map(|_| ())
-            .map_err(|e| Failure::Procedure(format!("the run was not recorded: {e}")))
+            .map_err(|e| NotRecorded(e.to_string()));
+        if let Err(why) = &outcome {
+            self.not_recorded.get_or_insert_with(|| why.clone());
+        }
+        outcome
     }
 }
 

@@ -20,6 +20,7 @@ use rusqlite::{Connection, OpenFlags, params};
 use crate::files::trace::TraceFile;
 use crate::procedure::{CalibrationKind, CalibrationResult, CommissioningResult, Estimator};
 use crate::workflow::Identifiers;
+use crate::workflow::record::{RunKind, RunOutcome, RunRecord, Tolerance};
 
 pub use schema::{APPLICATION_ID, latest_version};
 pub use time::{now_unix_s, rfc3339};
@@ -142,6 +143,15 @@ impl EntryKind {
 
     pub fn from_name(name: &str) -> Option<Self> {
         EntryKind::ALL.into_iter().find(|k| k.name() == name)
+    }
+
+    /// The kind of a run of the job.
+    pub fn of_run(kind: RunKind) -> Self {
+        match kind {
+            RunKind::Commissioning => EntryKind::Commissioning,
+            RunKind::Calibration(kind) => EntryKind::of_calibration(kind),
+            RunKind::Repeat => EntryKind::Repeat,
+        }
     }
 
     /// The kind of a calibration run.
@@ -342,6 +352,32 @@ impl Entry {
             study.results.len()
         );
         Some(entry)
+    }
+
+    /// The entry of a run the job finished ([`crate::workflow::record`]); `None` for a
+    /// repeat study without a single result, which is not recorded.
+    pub fn of_run(run: &RunRecord, time_unix_s: i64) -> Option<Self> {
+        let ids = &run.ids;
+        let tolerance = |t: &Tolerance| (t.mm, t.deg);
+        match &run.outcome {
+            RunOutcome::Commissioned(result) => {
+                Some(Entry::commissioning(result, ids, time_unix_s))
+            }
+            RunOutcome::Calibrated {
+                result,
+                tolerance: t,
+            } => Some(Entry::calibration(result, tolerance(t), ids, time_unix_s)),
+            RunOutcome::Repeated {
+                study,
+                tolerance: t,
+            } => Entry::repeat(study, tolerance(t), ids, time_unix_s),
+            RunOutcome::Failed { kind, error } => Some(Entry::failed(
+                EntryKind::of_run(*kind),
+                error,
+                ids,
+                time_unix_s,
+            )),
+        }
     }
 
     /// The time as RFC 3339 text (UTC).

@@ -277,6 +277,187 @@ impl CommissioningPlan {
         }
     }
 
+    /// Where one point's sweeps go: from the station, the pin vertical or across the beam.
+    fn point_poses(&self, point: JogPoint) -> PointPoses {
+        let s = &self.settings;
+        let station = self.stations[point.index()].base_from_flange;
+        let across = self.across(point.beam());
+        let half = self.pin.diameter_mm / 2.0 + s.lateral_margin_mm + 1.0;
+        let vertical = self.vertical(point);
+        let at = |offset: Vector3<f64>| {
+            Isometry3::from_parts(
+                Translation3::from(station.translation.vector + offset),
+                vertical,
+            )
+        };
+        let tip_z = station.translation.vector.z - self.pin.length_mm;
+        PointPoses {
+            lift: at(Vector3::z() * s.clearance_mm),
+            over_start: at(-across * half + Vector3::z() * s.clearance_mm),
+            lateral_start: at(-across * half),
+            lateral_end: at(across * half),
+            vertical,
+            horizontal: pin_pointing(&vertical, &across),
+            across,
+            top: tip_z + s.max_beam_above_tip_mm + self.pin.diameter_mm,
+            bottom: tip_z - self.pin.diameter_mm - 2.0,
+        }
+    }
+
+    /// The first steps at a point: over to it, down, and the first lateral sweep.
+    fn lateral_steps(&self, point: JogPoint) -> Vec<Step> {
+        let s = &self.settings;
+        let beam = point.beam();
+        let base = Self::step_base(point);
+        let at = self.point_poses(point);
+        let mut first = self.linear(at.lift, false);
+        if point == JogPoint::A
+            && let Motion::Linear { speed_mm_s, .. } = &mut first
+        {
+            // The first move of the run comes from wherever the flange is.
+            *speed_mm_s = speed_mm_s.min(s.approach_speed_mm_s);
+        }
+        vec![
+            self.step(
+                first,
+                None,
+                format!("lift the pin above point {point}"),
+                StepKind::Approach,
+                base,
+            ),
+            self.step(
+                self.linear(at.over_start, false),
+                None,
+                format!("over the start of point {point}'s lateral sweep"),
+                StepKind::Approach,
+                base,
+            ),
+            self.step(
+                self.linear(at.lateral_start, false),
+                None,
+                format!("down to point {point}'s lateral sweep"),
+                StepKind::Approach,
+                base,
+            ),
+            self.step(
+                self.linear(at.lateral_end, true),
+                Some(StopWhen::PassedThrough(beam)),
+                format!("point {point}: pin vertical, across the {beam} beam"),
+                StepKind::LateralSweep,
+                base + LATERAL_FORWARD,
+            ),
+        ]
+    }
+
+    /// A lateral sweep back across the beam.
+    fn lateral_back_step(&self, point: JogPoint) -> Step {
+        let beam = point.beam();
+        self.step(
+            self.linear(self.point_poses(point).lateral_start, true),
+            Some(StopWhen::PassedThrough(beam)),
+            format!("point {point}: pin vertical, back across the {beam} beam"),
+            StepKind::LateralSweep,
+            Self::step_base(point) + LATERAL_BACK,
+        )
+    }
+
+    /// Back to the start and across again, the `pass`-th forward sweep (from 2).
+    fn lateral_again_steps(&self, point: JogPoint, pass: usize) -> Vec<Step> {
+        let beam = point.beam();
+        let base = Self::step_base(point);
+        let at = self.point_poses(point);
+        vec![
+            self.step(
+                self.linear(at.lateral_start, false),
+                None,
+                format!("back to the start of point {point}'s lateral sweep"),
+                StepKind::Approach,
+                base,
+            ),
+            self.step(
+                self.linear(at.lateral_end, true),
+                Some(StopWhen::PassedThrough(beam)),
+                format!(
+                    "point {point}: pin vertical, across the {beam} beam again ({pass} of {})",
+                    self.settings.lateral_passes
+                ),
+                StepKind::LateralSweep,
+                base + LATERAL_FORWARD,
+            ),
+        ]
+    }
+
+    /// The flange pose of a vertical sweep at height `z`: the pin horizontal across the beam,
+    /// its middle over `mid` (the lateral sweep's midpoint).
+    fn vertical_pose(&self, at: &PointPoses, mid: &Point3<f64>, z: f64) -> Isometry3<f64> {
+        let flange_xy = mid.coords - at.across * (self.pin.length_mm / 2.0);
+        Isometry3::from_parts(
+            Translation3::new(flange_xy.x, flange_xy.y, z),
+            at.horizontal,
+        )
+    }
+
+    /// Up, beside the point, the pin turned horizontal, and the sweep down through the beam.
+    fn vertical_steps(&self, point: JogPoint, mid: &Point3<f64>) -> Vec<Step> {
+        let s = &self.settings;
+        let beam = point.beam();
+        let base = Self::step_base(point);
+        let at = self.point_poses(point);
+        let pose_at = |z: f64| self.vertical_pose(&at, mid, z);
+        let beside = pose_at(at.top + s.clearance_mm);
+        let clear_above = Isometry3::from_parts(beside.translation, at.vertical);
+        vec![
+            self.step(
+                self.linear(at.lift, false),
+                None,
+                format!("lift the pin clear of point {point}"),
+                StepKind::Approach,
+                base + 5,
+            ),
+            self.step(
+                self.linear(clear_above, false),
+                None,
+                format!("beside point {point}"),
+                StepKind::Approach,
+                base + 5,
+            ),
+            self.step(
+                self.linear(beside, false),
+                None,
+                format!("turn the pin horizontal beside point {point}"),
+                StepKind::Reorient,
+                base + 5,
+            ),
+            self.step(
+                self.linear(pose_at(at.top), false),
+                None,
+                format!("down to point {point}'s vertical sweep"),
+                StepKind::Approach,
+                base + 5,
+            ),
+            self.step(
+                self.linear(pose_at(at.bottom), true),
+                Some(StopWhen::PassedThrough(beam)),
+                format!("point {point}: pin horizontal, down through the {beam} beam"),
+                StepKind::VerticalSweep,
+                base + VERTICAL_DOWN,
+            ),
+        ]
+    }
+
+    /// The vertical sweep back up through the beam.
+    fn vertical_up_step(&self, point: JogPoint, mid: &Point3<f64>) -> Step {
+        let beam = point.beam();
+        let at = self.point_poses(point);
+        self.step(
+            self.linear(self.vertical_pose(&at, mid, at.top), true),
+            Some(StopWhen::PassedThrough(beam)),
+            format!("point {point}: pin horizontal, up through the {beam} beam"),
+            StepKind::VerticalSweep,
+            Self::step_base(point) + VERTICAL_UP,
+        )
+    }
+
     /// The steps of one point's sweeps, given what is recorded.
     fn point_steps(
         &self,
@@ -294,18 +475,6 @@ impl CommissioningPlan {
                 .last()
                 .cloned()
         };
-        let station = self.stations[point.index()].base_from_flange;
-        let across = self.across(beam);
-        let half = self.pin.diameter_mm / 2.0 + s.lateral_margin_mm + 1.0;
-        let vertical = self.vertical(point);
-        let at = |offset: Vector3<f64>, rotation: UnitQuaternion<f64>| {
-            Isometry3::from_parts(
-                Translation3::from(station.translation.vector + offset),
-                rotation,
-            )
-        };
-        let lateral_start = at(-across * half, vertical);
-        let lateral_end = at(across * half, vertical);
         let passed = |r: &super::RecordedStep, what: &str| {
             if r.stopped_on_condition {
                 Ok(())
@@ -321,49 +490,7 @@ impl CommissioningPlan {
             }
         };
         match done(StepKind::LateralSweep, LATERAL_FORWARD) {
-            None => {
-                let lift = at(Vector3::z() * s.clearance_mm, vertical);
-                let mut first = self.linear(lift, false);
-                if point == JogPoint::A
-                    && let Motion::Linear { speed_mm_s, .. } = &mut first
-                {
-                    // The first move of the run comes from wherever the flange is.
-                    *speed_mm_s = speed_mm_s.min(s.approach_speed_mm_s);
-                }
-                return Ok(Some(vec![
-                    self.step(
-                        first,
-                        None,
-                        format!("lift the pin above point {name}"),
-                        StepKind::Approach,
-                        base,
-                    ),
-                    self.step(
-                        self.linear(
-                            at(-across * half + Vector3::z() * s.clearance_mm, vertical),
-                            false,
-                        ),
-                        None,
-                        format!("over the start of point {name}'s lateral sweep"),
-                        StepKind::Approach,
-                        base,
-                    ),
-                    self.step(
-                        self.linear(lateral_start, false),
-                        None,
-                        format!("down to point {name}'s lateral sweep"),
-                        StepKind::Approach,
-                        base,
-                    ),
-                    self.step(
-                        self.linear(lateral_end, true),
-                        Some(StopWhen::PassedThrough(beam)),
-                        format!("point {name}: pin vertical, across the {beam} beam"),
-                        StepKind::LateralSweep,
-                        base + LATERAL_FORWARD,
-                    ),
-                ]));
-            }
+            None => return Ok(Some(self.lateral_steps(point))),
             Some(r) => passed(&r, "lateral sweep")?,
         }
         // Forward and back again until the pairs are complete.
@@ -381,35 +508,10 @@ impl CommissioningPlan {
             passed(r, "lateral sweep back")?;
         }
         if backs.len() < forwards.len() {
-            return Ok(Some(vec![self.step(
-                self.linear(lateral_start, true),
-                Some(StopWhen::PassedThrough(beam)),
-                format!("point {name}: pin vertical, back across the {beam} beam"),
-                StepKind::LateralSweep,
-                base + LATERAL_BACK,
-            )]));
+            return Ok(Some(vec![self.lateral_back_step(point)]));
         }
         if forwards.len() < usize::from(s.lateral_passes.max(1)) {
-            return Ok(Some(vec![
-                self.step(
-                    self.linear(lateral_start, false),
-                    None,
-                    format!("back to the start of point {name}'s lateral sweep"),
-                    StepKind::Approach,
-                    base,
-                ),
-                self.step(
-                    self.linear(lateral_end, true),
-                    Some(StopWhen::PassedThrough(beam)),
-                    format!(
-                        "point {name}: pin vertical, across the {beam} beam again ({} of {})",
-                        forwards.len() + 1,
-                        s.lateral_passes
-                    ),
-                    StepKind::LateralSweep,
-                    base + LATERAL_FORWARD,
-                ),
-            ]));
+            return Ok(Some(self.lateral_again_steps(point, forwards.len() + 1)));
         }
         // The pin horizontal, across the beam, its middle over the lateral midpoint.
         let lateral = self.sweep_capture(
@@ -420,73 +522,50 @@ impl CommissioningPlan {
             StepKind::LateralSweep,
         )?;
         let mid = nalgebra::center(&lateral.blocked, &lateral.clear);
-        let horizontal = pin_pointing(&vertical, &across);
-        let tip_z = station.translation.vector.z - self.pin.length_mm;
-        let top = tip_z + s.max_beam_above_tip_mm + self.pin.diameter_mm;
-        let bottom = tip_z - self.pin.diameter_mm - 2.0;
-        let flange_xy = mid.coords - across * (self.pin.length_mm / 2.0);
-        let pose_at = |z: f64| {
-            Isometry3::from_parts(Translation3::new(flange_xy.x, flange_xy.y, z), horizontal)
-        };
         match done(StepKind::VerticalSweep, VERTICAL_DOWN) {
-            None => {
-                let clear_above = Isometry3::from_parts(
-                    Translation3::new(flange_xy.x, flange_xy.y, top + s.clearance_mm),
-                    vertical,
-                );
-                return Ok(Some(vec![
-                    self.step(
-                        self.linear(at(Vector3::z() * s.clearance_mm, vertical), false),
-                        None,
-                        format!("lift the pin clear of point {name}"),
-                        StepKind::Approach,
-                        base + 5,
-                    ),
-                    self.step(
-                        self.linear(clear_above, false),
-                        None,
-                        format!("beside point {name}"),
-                        StepKind::Approach,
-                        base + 5,
-                    ),
-                    self.step(
-                        self.linear(pose_at(top + s.clearance_mm), false),
-                        None,
-                        format!("turn the pin horizontal beside point {name}"),
-                        StepKind::Reorient,
-                        base + 5,
-                    ),
-                    self.step(
-                        self.linear(pose_at(top), false),
-                        None,
-                        format!("down to point {name}'s vertical sweep"),
-                        StepKind::Approach,
-                        base + 5,
-                    ),
-                    self.step(
-                        self.linear(pose_at(bottom), true),
-                        Some(StopWhen::PassedThrough(beam)),
-                        format!("point {name}: pin horizontal, down through the {beam} beam"),
-                        StepKind::VerticalSweep,
-                        base + VERTICAL_DOWN,
-                    ),
-                ]));
-            }
+            None => return Ok(Some(self.vertical_steps(point, &mid))),
             Some(r) => passed(&r, "vertical sweep")?,
         }
         match done(StepKind::VerticalSweep, VERTICAL_UP) {
-            None => {
-                return Ok(Some(vec![self.step(
-                    self.linear(pose_at(top), true),
-                    Some(StopWhen::PassedThrough(beam)),
-                    format!("point {name}: pin horizontal, up through the {beam} beam"),
-                    StepKind::VerticalSweep,
-                    base + VERTICAL_UP,
-                )]));
-            }
+            None => return Ok(Some(vec![self.vertical_up_step(point, &mid)])),
             Some(r) => passed(&r, "vertical sweep up")?,
         }
         Ok(None)
+    }
+
+    /// Every step the commissioning makes when each sweep runs to its end, in order, as the
+    /// stations place them: the lateral midpoints at the stations and the pin's height search
+    /// at the sensor frame the stations give (`None` when they give none). What the motion
+    /// guard and the housing are checked against before the first motion; each motion is
+    /// checked again as it is sent, where the measured midpoints place it.
+    pub fn planned_steps(&self) -> Option<Vec<Step>> {
+        let mut steps = Vec::new();
+        for point in JogPoint::ALL {
+            steps.extend(self.lateral_steps(point));
+            steps.push(self.lateral_back_step(point));
+            for pass in 2..=usize::from(self.settings.lateral_passes.max(1)) {
+                steps.extend(self.lateral_again_steps(point, pass));
+                steps.push(self.lateral_back_step(point));
+            }
+            let mid = Point3::from(
+                self.stations[point.index()]
+                    .base_from_flange
+                    .translation
+                    .vector,
+            );
+            steps.extend(self.vertical_steps(point, &mid));
+            steps.push(self.vertical_up_step(point, &mid));
+        }
+        let (frame, _) = super::sensor_body::estimate_from_stations(&self.stations, &self.pin)?;
+        let last = steps.last().and_then(|s| match &s.motion {
+            Motion::Linear { to, .. } => Some(*to),
+            Motion::Circle(_) => None,
+        });
+        let search = self.pin_search(&frame);
+        steps.extend(search.first_steps(self, last.as_ref()));
+        steps.push(search.down_step(self));
+        steps.push(search.up_step(self));
+        Some(steps)
     }
 
     /// A sweep's capture from a forward and a backward pass: blocked and clear positions
@@ -601,14 +680,8 @@ impl CommissioningPlan {
         Ok((points, frame))
     }
 
-    /// The pin's height search at the origin: pin vertical, its axis through M.
-    fn pin_search_steps(
-        &self,
-        frame: &SensorFrame,
-        recording: &Recording,
-    ) -> Result<Option<Vec<Step>>, ProcedureError> {
-        let s = &self.settings;
-        let p = frame.z_axis().into_inner();
+    /// Where the pin's height search goes at `frame`'s origin.
+    fn pin_search(&self, frame: &SensorFrame) -> PinSearch {
         let rotation = {
             let down = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
             frame.base_from_sensor.rotation * down
@@ -618,8 +691,24 @@ impl CommissioningPlan {
             let flange = frame.base_from_sensor * Point3::new(0.0, 0.0, h) - rotation * tip;
             Isometry3::from_parts(Translation3::from(flange.coords), rotation)
         };
-        let start = at_height(-4.0);
         let top = at_height(6.0);
+        PinSearch {
+            start: at_height(-4.0),
+            over: Translation3::from(
+                top.translation.vector + frame.z_axis().into_inner() * self.settings.clearance_mm,
+            ),
+            top,
+            rotation,
+        }
+    }
+
+    /// The pin's height search at the origin: pin vertical, its axis through M.
+    fn pin_search_steps(
+        &self,
+        frame: &SensorFrame,
+        recording: &Recording,
+    ) -> Result<Option<Vec<Step>>, ProcedureError> {
+        let search = self.pin_search(frame);
         let last = |kind| {
             recording
                 .steps_of(kind)
@@ -636,66 +725,8 @@ impl CommissioningPlan {
             }
         };
         if last(StepKind::Reorient).is_none() {
-            let lift = recording.last().map(|l| {
-                Isometry3::from_parts(
-                    Translation3::from(
-                        l.base_from_flange.translation.vector + Vector3::z() * s.clearance_mm,
-                    ),
-                    l.base_from_flange.rotation,
-                )
-            });
-            let mut steps = Vec::new();
-            if let Some(lift) = lift {
-                steps.push(self.step(
-                    self.linear(lift, false),
-                    None,
-                    "lift the pin clear of the beams".into(),
-                    StepKind::Approach,
-                    100,
-                ));
-                let over = Isometry3::from_parts(
-                    Translation3::from(top.translation.vector + p * s.clearance_mm),
-                    lift.rotation,
-                );
-                steps.push(self.step(
-                    self.linear(over, false),
-                    None,
-                    "over the sensor origin".into(),
-                    StepKind::Approach,
-                    100,
-                ));
-            }
-            steps.push(self.step(
-                self.linear(
-                    Isometry3::from_parts(
-                        Translation3::from(top.translation.vector + p * s.clearance_mm),
-                        rotation,
-                    ),
-                    false,
-                ),
-                None,
-                "turn the pin vertical over the origin".into(),
-                StepKind::Reorient,
-                100,
-            ));
-            steps.push(self.step(
-                self.linear(start, false),
-                None,
-                "pin down into the beam crossing".into(),
-                StepKind::Approach,
-                100,
-            ));
-            steps.push(Step {
-                stop_when: Some(StopWhen::BothClear),
-                ..self.step(
-                    self.linear(top, false),
-                    None,
-                    "raise the pin out of the beams".into(),
-                    StepKind::HeightSearchFast,
-                    100,
-                )
-            });
-            return Ok(Some(steps));
+            let from = recording.last().map(|l| l.base_from_flange);
+            return Ok(Some(search.first_steps(self, from.as_ref())));
         }
         check(
             StepKind::HeightSearchFast,
@@ -707,13 +738,7 @@ impl CommissioningPlan {
         )?
         .is_none()
         {
-            return Ok(Some(vec![self.step(
-                self.linear(start, true),
-                Some(StopWhen::BothBlocked),
-                "lower the pin slowly into both beams".into(),
-                StepKind::HeightSearchDown,
-                100,
-            )]));
+            return Ok(Some(vec![search.down_step(self)]));
         }
         if check(
             StepKind::HeightSearchUp,
@@ -721,15 +746,114 @@ impl CommissioningPlan {
         )?
         .is_none()
         {
-            return Ok(Some(vec![self.step(
-                self.linear(top, true),
-                Some(StopWhen::BothClear),
-                "raise the pin slowly out of both beams".into(),
-                StepKind::HeightSearchUp,
-                100,
-            )]));
+            return Ok(Some(vec![search.up_step(self)]));
         }
         Ok(None)
+    }
+}
+
+/// The poses of one point's sweeps.
+struct PointPoses {
+    /// Above the station by the clearance, pin vertical.
+    lift: Isometry3<f64>,
+    /// Above the lateral sweep's start.
+    over_start: Isometry3<f64>,
+    lateral_start: Isometry3<f64>,
+    lateral_end: Isometry3<f64>,
+    /// The flange orientations with the pin vertical and horizontal across the beam.
+    vertical: UnitQuaternion<f64>,
+    horizontal: UnitQuaternion<f64>,
+    /// Horizontal, across the beam.
+    across: Vector3<f64>,
+    /// The flange heights the vertical sweep runs between, mm.
+    top: f64,
+    bottom: f64,
+}
+
+/// The poses of the pin's height search: pin vertical, its axis through the sensor origin.
+struct PinSearch {
+    /// The pin's end 4 mm under the beams, and 6 mm above.
+    start: Isometry3<f64>,
+    top: Isometry3<f64>,
+    /// Above the top by the clearance, along the sensor z.
+    over: Translation3<f64>,
+    rotation: UnitQuaternion<f64>,
+}
+
+impl PinSearch {
+    /// Up from `from` (where the flange is), over the origin, the pin turned vertical, down
+    /// into the crossing and quickly out of it.
+    fn first_steps(&self, plan: &CommissioningPlan, from: Option<&Isometry3<f64>>) -> Vec<Step> {
+        let lift = from.map(|l| {
+            Isometry3::from_parts(
+                Translation3::from(
+                    l.translation.vector + Vector3::z() * plan.settings.clearance_mm,
+                ),
+                l.rotation,
+            )
+        });
+        let mut steps = Vec::new();
+        if let Some(lift) = lift {
+            steps.push(plan.step(
+                plan.linear(lift, false),
+                None,
+                "lift the pin clear of the beams".into(),
+                StepKind::Approach,
+                100,
+            ));
+            steps.push(plan.step(
+                plan.linear(Isometry3::from_parts(self.over, lift.rotation), false),
+                None,
+                "over the sensor origin".into(),
+                StepKind::Approach,
+                100,
+            ));
+        }
+        steps.push(plan.step(
+            plan.linear(Isometry3::from_parts(self.over, self.rotation), false),
+            None,
+            "turn the pin vertical over the origin".into(),
+            StepKind::Reorient,
+            100,
+        ));
+        steps.push(plan.step(
+            plan.linear(self.start, false),
+            None,
+            "pin down into the beam crossing".into(),
+            StepKind::Approach,
+            100,
+        ));
+        steps.push(Step {
+            stop_when: Some(StopWhen::BothClear),
+            ..plan.step(
+                plan.linear(self.top, false),
+                None,
+                "raise the pin out of the beams".into(),
+                StepKind::HeightSearchFast,
+                100,
+            )
+        });
+        steps
+    }
+
+    fn down_step(&self, plan: &CommissioningPlan) -> Step {
+        plan.step(
+            plan.linear(self.start, true),
+            Some(StopWhen::BothBlocked),
+            "lower the pin slowly into both beams".into(),
+            StepKind::HeightSearchDown,
+            100,
+        )
+    }
+
+    fn up_step(&self, plan: &CommissioningPlan) -> Step {
+        plan.step(
+            plan.linear(self.top, true),
+            Some(StopWhen::BothClear),
+            "raise the pin slowly out of both beams".into(),
+            StepKind::HeightSearchUp,
+            100,
+        )
     }
 }
 

@@ -58,6 +58,22 @@ pub fn drive<P: Plan>(
     }
 }
 
+/// A run as it goes, for whoever shows it: what is recorded so far and which commissioning
+/// point a step measures at.
+pub trait RunView {
+    fn recording(&self) -> &super::Recording;
+    fn point_of(&self, tag: super::StepTag) -> Option<crate::geometry::JogPoint>;
+}
+
+impl<P: Plan> RunView for Runner<P> {
+    fn recording(&self) -> &super::Recording {
+        Runner::recording(self)
+    }
+    fn point_of(&self, tag: super::StepTag) -> Option<crate::geometry::JogPoint> {
+        self.plan().point_of(tag)
+    }
+}
+
 /// Runs a plan to the end on a link and returns its result with the recording (the trace).
 pub fn run_plan<P: Plan>(
     plan: P,

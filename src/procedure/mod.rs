@@ -27,7 +27,7 @@ pub use commissioning::{
     CommissioningPlan, CommissioningResult, CommissioningSettings, EdgeCapture, JogStation,
     PinGeometry, jog_sweeps, pin_pointing,
 };
-pub use drive::{drive, run_plan};
+pub use drive::{RunView, drive, run_plan};
 pub use guard::{GUARD_MAX_ACCEL_MM_S2, GuardRefusal, MotionGuard};
 pub use recording::{RecordedStep, Recording};
 pub use runner::{Action, Observation, Runner, START_LIMIT_S};

@@ -5,11 +5,11 @@
 use nalgebra::Point3;
 
 use crate::geometry::repeatability_mm;
-use crate::procedure::{CalibrationPlan, CalibrationResult, MotionGuard, ProcedureError, run_plan};
+use crate::procedure::{CalibrationPlan, CalibrationResult, ProcedureError};
 use crate::robot::RobotLink;
 
 /// What a repeat study found.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct RepeatStudy {
     pub results: Vec<Result<CalibrationResult, ProcedureError>>,
     /// Of the applied results; `None` with fewer than two.
@@ -22,30 +22,10 @@ pub struct RepeatStudy {
 /// (a thousand take about an hour on a robot), few enough to keep every result in memory.
 pub const MAX_RUNS: usize = 1000;
 
-/// Runs the same calibration `runs` times without touching the tool.
-pub fn repeat_study(
-    link: &mut dyn RobotLink,
-    plan: &CalibrationPlan,
-    guard: &MotionGuard,
-    runs: usize,
-) -> RepeatStudy {
-    repeat_study_with_progress(link, plan, guard, runs, |_| {})
-}
-
-/// The same, calling `progress` with the number of calibrations done after each one.
-pub fn repeat_study_with_progress(
-    link: &mut dyn RobotLink,
-    plan: &CalibrationPlan,
-    guard: &MotionGuard,
-    runs: usize,
-    mut progress: impl FnMut(usize),
-) -> RepeatStudy {
-    let mut results = Vec::with_capacity(runs.min(MAX_RUNS));
-    for done in 1..=runs {
-        results.push(run_plan(plan.clone(), guard.clone(), plan.wiring, link, None).0);
-        progress(done);
-    }
-    RepeatStudy::from_results(results)
+/// Runs the same calibration `runs` times without touching the tool (the job's study, with
+/// nobody watching or recording).
+pub fn repeat_study(link: &mut dyn RobotLink, plan: &CalibrationPlan, runs: usize) -> RepeatStudy {
+    super::job::unrecorded(link, "", |job| job.repeat_study(plan, runs, |_| {})).study
 }
 
 impl RepeatStudy {

@@ -543,12 +543,21 @@ fn failed_run_shows_the_procedure_message() {
         stop_requested: false,
     };
     let message = "no cut on the X beam during \"circle\": check the tool";
-    // The run's trace comes first and carries the same error.
+    // The run's trace comes first and carries the same error, then what the job keeps of
+    // the run, then the failure.
     model.on_event(Event::Trace(trace_with_error(message)));
-    let effects = model.on_event(Event::Failed {
+    let effects = model.on_event(Event::Record(Box::new(tcfcal::workflow::RunRecord {
+        ids: model.identifiers.clone(),
+        outcome: tcfcal::workflow::record::RunOutcome::Failed {
+            kind: tcfcal::workflow::record::RunKind::Calibration(CalibrationKind::Full),
+            error: message.into(),
+        },
+    })));
+    let failed = model.on_event(Event::Failed {
         kind: RunKind::Calibration(CalibrationKind::Full),
         message: message.into(),
     });
+    assert!(failed.is_empty(), "{failed:?}");
     // It is recorded with why, with its trace.
     let [Effect::Record(record)] = effects.as_slice() else {
         panic!("one record: {effects:?}");
@@ -567,7 +576,8 @@ fn failed_run_shows_the_procedure_message() {
 }
 
 /// A refusal before anything moved (no trace of its own) and a run the operator stopped are
-/// not recorded: neither says anything about the tool.
+/// not recorded: neither says anything about the tool. The job sends no record for them
+/// (tests/it/stop_latch.rs: none after a STOP), and a failure alone records nothing.
 #[test]
 fn refusals_and_stopped_runs_are_not_recorded() {
     let mut model = Model::new();
@@ -1095,9 +1105,11 @@ fn the_automatic_sweep_keeps_the_pin_clear_of_the_housing_on_every_scenario() {
         let truth = link.ground_truth_for_tests_and_training();
         let pin = technician::pin_geometry(&scenario);
         let stations = technician::Technician::new(1).jog_stations(&truth, &pin);
-        let plan = tcfcal::workflow::job::commissioning_plan(stations, pin, link.wiring());
-        let (result, recording) = tcfcal::workflow::job::commission(&mut link, plan);
-        result.expect("commissioned");
+        let request =
+            tcfcal::workflow::job::Commissioning::at_stations(stations, pin, link.wiring());
+        let run = tcfcal::workflow::job::unrecorded(&mut link, "", |job| job.commission(&request));
+        run.result.expect("commissioned");
+        let recording = run.recording;
         // The poses 0.5 mm (or 0.25°) apart, which is fine enough for the 2 mm asked.
         let mut poses: Vec<Isometry3<f64>> = Vec::new();
         for sample in &recording.samples {

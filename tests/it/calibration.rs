@@ -172,8 +172,7 @@ fn a_repeat_study_reports_the_sample_rms_spread() {
     let mut cell = cell("ur10e-nominal");
     cell.link.set_tool_fault(Some(BENT));
     let plan = cell.plan(CalibrationKind::Full, cell.reference.flange_from_tool);
-    let guard = tool_guard(&cell.commissioning);
-    let study = repeat_study(&mut cell.link, &plan, &guard, 4);
+    let study = repeat_study(&mut cell.link, &plan, 4);
     assert_eq!(study.results.iter().filter(|r| r.is_ok()).count(), 4);
     let tcps: Vec<Vector3<f64>> = study
         .results
@@ -1016,11 +1015,12 @@ fn a_beam_that_never_changes_points_to_the_wiring_or_the_polarity() {
     let pin = technician::pin_geometry(&scenario);
     let stations = technician::Technician::new(5)
         .jog_stations(&link.ground_truth_for_tests_and_training(), &pin);
-    let (result, _) = job::commission(&mut link, job::commissioning_plan(stations, pin, wiring));
-    let error = result.expect_err("nothing on that input");
+    let request = job::Commissioning::at_stations(stations, pin, wiring);
+    let run = job::unrecorded(&mut link, "", |job| job.commission(&request));
+    let error = run.result.expect_err("nothing on that input");
     let text = error.to_string();
     match &error {
-        ProcedureError::BeamNeverChanged { beam, input, .. } => {
+        job::JobError::Procedure(ProcedureError::BeamNeverChanged { beam, input, .. }) => {
             assert_eq!(*beam, Beam::Y, "{text}");
             assert_eq!(*input, wiring.y_beam_input, "{text}");
         }

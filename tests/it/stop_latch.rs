@@ -47,6 +47,7 @@ struct AfterStop {
     failed: Vec<String>,
     jogged: usize,
     results: usize,
+    records: usize,
     log: Vec<String>,
 }
 
@@ -73,6 +74,7 @@ impl AfterStop {
             Event::Failed { message, .. } => self.failed.push(message),
             Event::Jogged { .. } => self.jogged += 1,
             Event::Commissioned(_) | Event::Calibrated { .. } => self.results += 1,
+            Event::Record(_) => self.records += 1,
             Event::LinkLost(why) => panic!("the link was lost: {why}"),
             Event::Log(line) => self.log.push(line),
             _ => {}
@@ -160,6 +162,7 @@ fn commands_mid_run(start: &Command, calibration: CalibrationPlan) -> Vec<Comman
         Command::Calibrate {
             plan: Box::new(calibration),
             tool_fault: None,
+            ids: Default::default(),
         },
     ]
 }
@@ -221,6 +224,8 @@ fn stop_then_everything(worker: &Worker, start: Command, calibration: Calibratio
         "a run gave a result after STOP: {after:?}"
     );
     assert_eq!(after.jogged, 0, "a jog ran after STOP: {after:?}");
+    // A stopped run says nothing about the tool: the history keeps nothing of it.
+    assert_eq!(after.records, 0, "a record after STOP: {after:?}");
     for (purpose, sent_s) in &after.sent_s {
         assert!(
             *sent_s <= stop_at + VIEW_LAG_S,
@@ -272,6 +277,7 @@ fn stop_then_any_command_stops_the_virtual_cell() {
     let start = Command::Commission {
         robot: None,
         housing: SensorBody::default(),
+        ids: Default::default(),
     };
     stop_then_everything(&worker, start, calibration_plan(&truth, cell.wiring));
 }
@@ -322,6 +328,7 @@ fn stop_then_any_command_stops_the_robot_over_the_ur_bridge() {
             first_move,
         })),
         housing: SensorBody::default(),
+        ids: Default::default(),
     };
     stop_then_everything(&worker, start, calibration_plan(&truth, connection.wiring));
     drop(worker);

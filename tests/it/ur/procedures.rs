@@ -79,11 +79,10 @@ fn commissioning_and_calibration_over_the_bridge_match_the_simlink() {
     );
 
     let mut b = bench(SEED, Duration::from_secs(3));
-    let (commissioning, _) = job::commission(
-        &mut b.link,
-        job::commissioning_plan(b.stations, b.pin, b.wiring),
-    );
-    let commissioning = commissioning.expect("commissioning over UrLink");
+    let request = job::Commissioning::at_stations(b.stations, b.pin, b.wiring);
+    let commissioning = job::unrecorded(&mut b.link, "", |job| job.commission(&request))
+        .result
+        .expect("commissioning over UrLink");
     b.controller.mount(Mounted::Tool);
     let taught = b
         .controller
@@ -96,8 +95,9 @@ fn commissioning_and_calibration_over_the_bridge_match_the_simlink() {
         technician::half_width_guess(&b.scenario),
         CalibrationSettings::default(),
     );
-    let (reference, _) = job::calibrate(&mut b.link, &commissioning, plan);
-    let reference = reference.expect("reference calibration over UrLink");
+    let reference = job::unrecorded(&mut b.link, "", |job| job.calibrate(plan))
+        .result
+        .expect("reference calibration over UrLink");
     let err_bridge = TcfDeviation::between(&reference.flange_from_tool, &taught);
     eprintln!("direct {err_direct:?}, bridge {err_bridge:?}");
     assert!(
@@ -115,18 +115,16 @@ fn commissioning_and_calibration_over_the_bridge_match_the_simlink() {
 fn commissioning_with_fault(fault: Fault, after: Duration, seed: u64) -> (String, usize) {
     let mut b = bench(seed, Duration::from_secs(2));
     let controller = &b.controller;
-    let (result, recording) = std::thread::scope(|s| {
+    let request = job::Commissioning::at_stations(b.stations, b.pin, b.wiring);
+    let run = std::thread::scope(|s| {
         s.spawn(|| {
             std::thread::sleep(after);
             controller.inject(fault);
         });
-        job::commission(
-            &mut b.link,
-            job::commissioning_plan(b.stations, b.pin, b.wiring),
-        )
+        job::unrecorded(&mut b.link, "", |job| job.commission(&request))
     });
-    let error = result.expect_err("the fault ends the procedure");
-    (error.to_string(), recording.samples.len())
+    let error = run.result.expect_err("the fault ends the procedure");
+    (error.to_string(), run.recording.samples.len())
 }
 
 #[test]

@@ -215,3 +215,93 @@ fn calibrate_over_the_bridge_with_the_trainer_changing_tools() {
             .all(|r| r.trace.as_ref().is_some_and(|t| t.is_file()))
     );
 }
+
+/// `calibrate --robot` takes the sensor's housing as the app's form does and refuses, before
+/// anything moves, stations whose automatic sweep would bring the pin into it: here heads
+/// 15 mm from the crossing, nearer than the points A to D (25 mm). The same stations with
+/// the default housing (the virtual cell's sensor) pass the same check.
+#[test]
+fn calibrate_robot_refuses_a_sweep_into_the_housing_before_it_moves() {
+    use tcfcal::procedure::sensor_body::SensorBody;
+    use tcfcal::sim::technician::{self, Technician};
+    use tcfcal::workflow::job::{self, Commissioning};
+
+    let mut options = tcfcal::virtual_controller::ControllerOptions::for_tests("ideal", 3);
+    options.mounted = tcfcal::sim::Mounted::Pin;
+    let controller =
+        tcfcal::virtual_controller::VirtualController::start(&options).expect("controller");
+    let truth = controller.ground_truth_for_tests_and_training();
+    let scenario = tcfcal::sim::Scenario::load("ideal").expect("scenario");
+    let pin = technician::pin_geometry(&scenario);
+    let stations = Technician::new(3).jog_stations(&truth, &pin);
+    let dir = std::env::temp_dir().join(format!("tcfcal-housing-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("stations.json");
+    tcfcal::files::stations::write(&file, &stations, "jogged by the test's technician").unwrap();
+
+    let near = SensorBody {
+        heads_from_crossing_mm: 15.0,
+        ..SensorBody::default()
+    };
+    let wiring = tcfcal::signal::SensorWiring {
+        x_beam_input: 0,
+        y_beam_input: 1,
+        active_low: true,
+    };
+    let request = |housing| Commissioning {
+        housing,
+        ..Commissioning::at_stations(stations, pin, wiring)
+    };
+    job::check_commissioning(&request(SensorBody::default()))
+        .expect("the virtual cell's housing is clear of its sweeps");
+    let why = job::check_commissioning(&request(near)).expect_err("heads inside the sweeps");
+    assert!(why.contains("head"), "{why}");
+
+    let flange_before = controller
+        .latest_sample()
+        .expect("a sample")
+        .base_from_flange;
+    let a = controller.addrs();
+    let good = truth.flange_from_tool_good;
+    let (t, r) = (good.translation.vector, good.rotation.scaled_axis());
+    let output = tcfcal()
+        .args(["calibrate", "--robot", "127.0.0.1", "--yes", "--no-history"])
+        .args(["--rtde-port", &a.rtde.port().to_string()])
+        .args(["--dashboard-port", &a.dashboard.port().to_string()])
+        .args(["--secondary-port", &a.secondary.port().to_string()])
+        .args(["--primary-port", &a.primary.port().to_string()])
+        .args(["--stations", file.to_str().unwrap()])
+        .args([
+            "--taught-tcf",
+            &format!("{},{},{},{},{},{}", t.x, t.y, t.z, r.x, r.y, r.z),
+        ])
+        .args(["--housing-heads-from-crossing-mm", "15"])
+        .stdin(Stdio::null())
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(!output.status.success(), "not refused: {stderr}");
+    assert!(
+        stderr.contains("refused before it moved") && stderr.contains("head"),
+        "{stderr}"
+    );
+    assert!(
+        stderr.contains("stations.json"),
+        "names the stations: {stderr}"
+    );
+    // Nothing reached the controller: no program, no motion.
+    std::thread::sleep(Duration::from_millis(200));
+    assert!(!controller.program_running(), "{:?}", controller.log());
+    assert!(
+        controller.log().iter().all(|l| !l.contains("started")),
+        "{:?}",
+        controller.log()
+    );
+    let flange_after = controller
+        .latest_sample()
+        .expect("a sample")
+        .base_from_flange;
+    assert_eq!(flange_before, flange_after, "the robot moved");
+    controller.shutdown();
+    let _ = std::fs::remove_dir_all(&dir);
+}
