@@ -13,6 +13,7 @@ mod intents;
 mod outcomes;
 pub mod sensor_view;
 pub mod session;
+mod vocabulary;
 pub mod worker;
 
 use nalgebra::{Isometry3, Point3};
@@ -34,7 +35,8 @@ pub use crate::workflow::{
 };
 pub use history::{HistoryRow, HistoryScreen, Record};
 pub use outcomes::{ShellEvent, WrittenFile};
-pub use worker::{Command, Event, JogEdge, RobotCommissioning, RobotStatus, Worker, WorkerGone};
+pub use vocabulary::{Command, Event, JogEdge, RobotCommissioning, RobotStatus};
+pub use worker::{Worker, WorkerGone};
 
 /// The screens, in the order the job goes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]

@@ -1,7 +1,7 @@
 //! The worker thread: owns the robot link, runs one procedure at a time and reports back.
 //!
-//! The app talks to it with [`Command`]s and hears from it through [`Event`]s, both over
-//! channels. Stop is a latch ([`StopLatch`]): a command that moves the robot is a Start and
+//! The app talks to it with [`Command`]s and hears from it through [`Event`]s (the app's
+//! vocabulary, beside the model), both over channels. Stop is a latch ([`StopLatch`]): a command that moves the robot is a Start and
 //! takes the latch as it is then; any STOP after it stops that run, running or still queued,
 //! and no later command lowers it. One run at a time: a Start handed over while another run
 //! is still going is refused without moving. While idle
@@ -17,15 +17,13 @@ use std::time::{Duration, Instant};
 
 use nalgebra::Isometry3;
 
+use super::vocabulary::{Command, Event, JogEdge, RobotCommissioning, RobotStatus};
 use super::{CellChoice, CellInfo, Identifiers, InjectedFaults, RobotInfo, RunKind, UrConnection};
 use crate::files::trace::TraceFile;
 use crate::geometry::Beam;
 use crate::procedure::jog::{JogMove, jog_motion};
 use crate::procedure::sensor_body::SensorBody;
-use crate::procedure::{
-    CalibrationPlan, CalibrationResult, CommissioningResult, JogStation, PinGeometry, RunStop,
-    RunView, StopLatch,
-};
+use crate::procedure::{CalibrationPlan, RunStop, RunView, StopLatch};
 use crate::robot::{
     LinkError, LinkState, Motion, MotionId, RobotLink, RobotMode, SafetyStatus, Sample,
 };
@@ -36,169 +34,6 @@ use crate::sim::{Mounted, Pacing, Scenario, SimLink, ToolFault};
 use crate::ur::UrLink;
 use crate::workflow::job::{Commissioning, FirstMoveCheck, Job, Watch};
 use crate::workflow::{NotRecorded, RunRecord, RunRecorder};
-
-/// What the app asks the worker to do.
-#[derive(Debug, Clone, PartialEq)]
-pub enum Command {
-    /// Build the virtual cell.
-    Connect {
-        choice: CellChoice,
-        faults: InjectedFaults,
-    },
-    /// Connect to a UR robot (RTDE, dashboard, control script).
-    ConnectUr(Box<UrConnection>),
-    /// Apply the receiver faults of the virtual cell.
-    SetFaults(InjectedFaults),
-    /// Commission the sensor with the pin by automatic sweeps at A, B, C, D: on a robot from
-    /// the technician's jog stations, on the virtual cell (`None`) from its simulated
-    /// technician's; every move checked against the sensor's `housing`.
-    Commission {
-        robot: Option<Box<RobotCommissioning>>,
-        housing: SensorBody,
-        /// The names the run is recorded under.
-        ids: Identifiers,
-    },
-    /// The virtual cell's technician mounts the calibration pin (manual commissioning; on a
-    /// robot the technician does it by hand, and this does nothing).
-    MountPin,
-    /// Publish an accepted TCF to the robot's program (UR: the `IN_TCF_*` registers).
-    PublishTcf(Isometry3<f64>),
-    /// Move the flange by `delta_mm` (base frame) slowly, watching the beams.
-    Jog { delta_mm: [f64; 3] },
-    /// Turn the pin about the flange until it points along `pin_direction` (base frame),
-    /// slowly, the flange staying where it is.
-    TurnPin { pin_direction: [f64; 3] },
-    /// Run a calibration; on the virtual cell the tool first gets `tool_fault`.
-    Calibrate {
-        plan: Box<CalibrationPlan>,
-        tool_fault: Option<ToolFault>,
-        /// The names the run is recorded under.
-        ids: Identifiers,
-    },
-}
-
-impl Command {
-    /// Whether the command moves the robot: such a command is a Start (of a run or a jog),
-    /// the only thing that gets past a STOP raised before it.
-    pub fn moves_the_robot(&self) -> bool {
-        match self {
-            Command::Commission { .. }
-            | Command::Calibrate { .. }
-            | Command::Jog { .. }
-            | Command::TurnPin { .. } => true,
-            Command::Connect { .. }
-            | Command::ConnectUr(_)
-            | Command::SetFaults(_)
-            | Command::MountPin
-            | Command::PublishTcf(_) => false,
-        }
-    }
-}
-
-/// What commissioning on a robot needs from the technician.
-#[derive(Debug, Clone, PartialEq)]
-pub struct RobotCommissioning {
-    pub stations: [JogStation; 4],
-    pub pin: PinGeometry,
-    /// The first move as the screen showed it before Start (its speed is the plan's).
-    pub first_move: crate::procedure::stations_check::FirstMove,
-}
-
-/// The robot's state as the idle worker reads it.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct RobotStatus {
-    pub robot_mode: RobotMode,
-    pub safety: SafetyStatus,
-    pub base_from_flange: Isometry3<f64>,
-    /// Samples per second of robot time over the last half second or more.
-    pub rate_hz: Option<f64>,
-}
-
-impl RobotStatus {
-    /// The state a sample reports, with the rate counted so far.
-    fn of(sample: &Sample, rate_hz: Option<f64>) -> Self {
-        RobotStatus {
-            robot_mode: sample.robot_mode,
-            safety: sample.safety,
-            base_from_flange: sample.base_from_flange,
-            rate_hz,
-        }
-    }
-}
-
-/// A beam edge seen while jogging: where the flange was when the beam changed.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct JogEdge {
-    pub beam: Beam,
-    pub became_blocked: bool,
-    pub flange_mm: [f64; 3],
-}
-
-/// What the worker reports.
-#[derive(Debug, Clone)]
-pub enum Event {
-    Connected(Box<CellInfo>),
-    ConnectFailed(String),
-    /// Beam states and the robot's state read while idle.
-    Beams {
-        time_s: f64,
-        blocked: [bool; 2],
-        status: RobotStatus,
-    },
-    /// The robot holds the accepted TCF for its program.
-    TcfPublished {
-        sequence: i32,
-        tcf: Isometry3<f64>,
-    },
-    PublishFailed(String),
-    Samples(Vec<LiveSample>),
-    Progress(Vec<StepProgress>),
-    Commissioned(Box<CommissioningResult>),
-    Calibrated {
-        result: Box<CalibrationResult>,
-        /// The true tool frame during the run (virtual cell only).
-        truth: Option<Isometry3<f64>>,
-    },
-    Failed {
-        kind: RunKind,
-        message: String,
-    },
-    LinkLost(String),
-    /// A jog step ended (also after Stop or a failure: the flange is where it stopped).
-    Jogged {
-        flange_mm: [f64; 3],
-        edges: Vec<JogEdge>,
-    },
-    /// The trace of the run that just ended (samples, steps, result or error).
-    Trace(Box<TraceFile>),
-    /// What the history is to keep of the run that just ended (after its trace).
-    Record(Box<RunRecord>),
-    Log(String),
-}
-
-impl Event {
-    /// Whether the event is a run's last word (its result, its failure, a jog's end, or the
-    /// lost link that ended it).
-    fn ends_a_run(&self) -> bool {
-        match self {
-            Event::Commissioned(_)
-            | Event::Calibrated { .. }
-            | Event::Failed { .. }
-            | Event::Jogged { .. }
-            | Event::LinkLost(_) => true,
-            Event::Connected(_)
-            | Event::ConnectFailed(_)
-            | Event::Beams { .. }
-            | Event::TcfPublished { .. }
-            | Event::PublishFailed(_)
-            | Event::Samples(_)
-            | Event::Progress(_)
-            | Event::Trace(_)
-            | Event::Record(_)
-            | Event::Log(_) => false,
-        }
-    }
-}
 
 /// The worker thread is no longer there to take commands.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]

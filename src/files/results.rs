@@ -40,12 +40,8 @@ impl TcfReport {
 
 /// `p[x, y, z, rx, ry, rz]` in metres and radians, to the micrometre.
 pub fn urscript_pose(pose: &Isometry3<f64>) -> String {
-    let t = pose.translation.vector / 1000.0;
-    let r = pose.rotation.scaled_axis();
-    format!(
-        "p[{:.6}, {:.6}, {:.6}, {:.6}, {:.6}, {:.6}]",
-        t.x, t.y, t.z, r.x, r.y, r.z
-    )
+    let [x, y, z, rx, ry, rz] = crate::robot::ur_pose::to_metres(pose);
+    format!("p[{x:.6}, {y:.6}, {z:.6}, {rx:.6}, {ry:.6}, {rz:.6}]")
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

@@ -46,21 +46,8 @@ pub const SAMPLE_COLUMNS: [&str; 15] = [
     "moving",
 ];
 
-/// A pose as UR writes it: metres and a rotation vector in radians.
-pub type UrPose = [f64; 6];
-
-fn to_ur(pose: &Isometry3<f64>) -> UrPose {
-    let t = pose.translation.vector / 1000.0;
-    let r = pose.rotation.scaled_axis();
-    [t.x, t.y, t.z, r.x, r.y, r.z]
-}
-
-fn from_ur(p: &UrPose) -> Isometry3<f64> {
-    Isometry3::from_parts(
-        Translation3::new(p[0] * 1000.0, p[1] * 1000.0, p[2] * 1000.0),
-        UnitQuaternion::from_scaled_axis(Vector3::new(p[3], p[4], p[5])),
-    )
-}
+pub use crate::robot::ur_pose::UrPose;
+use crate::robot::ur_pose::{from_metres as from_ur, to_metres as to_ur};
 
 /// A frame of the plan (internal units): translation in mm and a unit quaternion [w, x, y, z],
 /// stored exactly.

@@ -4,6 +4,7 @@
 //! [`RobotLink`]. Units: mm, radians, seconds; poses are `base_from_flange` isometries in mm.
 
 mod motion;
+pub mod ur_pose;
 
 pub use motion::{
     CircleMotion, Direction, Limits, LinearPath, Motion, MotionError, PlaneAxes, UR_MAX_ACCEL_MM_S2,

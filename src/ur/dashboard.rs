@@ -133,35 +133,62 @@ impl Command {
         }
     }
 
+    /// Every command that takes no argument, in the order of [`Command::slot`].
+    pub const WITHOUT_ARGUMENT: [Command; 13] = [
+        Command::RobotMode,
+        Command::SafetyStatus,
+        Command::SafetyMode,
+        Command::PowerOn,
+        Command::PowerOff,
+        Command::BrakeRelease,
+        Command::Play,
+        Command::Stop,
+        Command::UnlockProtectiveStop,
+        Command::CloseSafetyPopup,
+        Command::PolyscopeVersion,
+        Command::GetRobotModel,
+        Command::IsInRemoteControl,
+    ];
+
+    /// Where the command stands in [`Command::WITHOUT_ARGUMENT`] (`None`: it takes one). The
+    /// match names every command, so a new one does not compile until it is placed here and
+    /// in the list (a unit test checks the two agree), and [`Command::parse`] knows it.
+    pub const fn slot(&self) -> Option<usize> {
+        match self {
+            Command::RobotMode => Some(0),
+            Command::SafetyStatus => Some(1),
+            Command::SafetyMode => Some(2),
+            Command::PowerOn => Some(3),
+            Command::PowerOff => Some(4),
+            Command::BrakeRelease => Some(5),
+            Command::Play => Some(6),
+            Command::Stop => Some(7),
+            Command::UnlockProtectiveStop => Some(8),
+            Command::CloseSafetyPopup => Some(9),
+            Command::PolyscopeVersion => Some(10),
+            Command::GetRobotModel => Some(11),
+            Command::IsInRemoteControl => Some(12),
+            Command::Load(_) => None,
+        }
+    }
+
     /// The command in a received line (server side). Commands are case-insensitive; the
     /// program name of `load` keeps its case.
     pub fn parse(line: &str) -> Option<Command> {
         let line = line.trim();
         let lower = line.to_ascii_lowercase();
-        let command = match lower.as_str() {
-            "robotmode" => Command::RobotMode,
-            "safetystatus" => Command::SafetyStatus,
-            "safetymode" => Command::SafetyMode,
-            "power on" => Command::PowerOn,
-            "power off" => Command::PowerOff,
-            "brake release" => Command::BrakeRelease,
-            "play" => Command::Play,
-            "stop" => Command::Stop,
-            "unlock protective stop" => Command::UnlockProtectiveStop,
-            "close safety popup" => Command::CloseSafetyPopup,
-            "polyscopeversion" => Command::PolyscopeVersion,
-            "get robot model" => Command::GetRobotModel,
-            "is in remote control" => Command::IsInRemoteControl,
-            _ => {
-                let program = lower
-                    .strip_prefix("load ")
-                    .and_then(|_| line.get("load ".len()..))
-                    .map(str::trim)
-                    .filter(|p| !p.is_empty() && !lower.starts_with("load installation"))?;
-                Command::Load(program.to_owned())
-            }
-        };
-        Some(command)
+        if let Some(command) = Command::WITHOUT_ARGUMENT
+            .iter()
+            .find(|c| c.text().to_ascii_lowercase() == lower)
+        {
+            return Some(command.clone());
+        }
+        let program = lower
+            .strip_prefix("load ")
+            .and_then(|_| line.get("load ".len()..))
+            .map(str::trim)
+            .filter(|p| !p.is_empty() && !lower.starts_with("load installation"))?;
+        Some(Command::Load(program.to_owned()))
     }
 
     /// Reads UR's reply to this command; `None` if it is not the success reply.
@@ -226,7 +253,17 @@ impl Command {
                     at_least(3, 12)
                 }
             }
-            _ => true,
+            Command::RobotMode
+            | Command::SafetyMode
+            | Command::PowerOn
+            | Command::PowerOff
+            | Command::BrakeRelease
+            | Command::Play
+            | Command::Stop
+            | Command::Load(_)
+            | Command::UnlockProtectiveStop
+            | Command::CloseSafetyPopup
+            | Command::PolyscopeVersion => true,
         }
     }
 }
@@ -620,5 +657,25 @@ pub fn reply_to_line(line: &str, state: &DashboardState) -> String {
             reply(&command, state)
         }
         _ => format!("could not understand: '{}'", line.trim()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_command_without_argument_stands_in_its_slot_and_parses_back() {
+        for (i, command) in Command::WITHOUT_ARGUMENT.iter().enumerate() {
+            assert_eq!(command.slot(), Some(i), "{command}");
+            assert_eq!(Command::parse(&command.text()), Some(command.clone()));
+            assert_eq!(
+                Command::parse(&command.text().to_ascii_uppercase()),
+                Some(command.clone())
+            );
+        }
+        let load = Command::Load("tcfcal.urp".into());
+        assert_eq!(load.slot(), None);
+        assert_eq!(Command::parse("load tcfcal.urp"), Some(load));
     }
 }

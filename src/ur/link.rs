@@ -35,9 +35,10 @@ use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
-use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, Translation3, Vector3};
 use thiserror::Error;
 
+use crate::robot::ur_pose;
 use crate::robot::{
     DigitalInputs, Limits, LinkError, LinkState, Motion, MotionError, MotionId, MotionStatus,
     RobotLink, RobotMode, SafetyStatus, Sample,
@@ -332,21 +333,6 @@ impl Decoded {
     }
 }
 
-/// A pose `[x, y, z, rx, ry, rz]` in metres and a rotation vector, as an isometry in mm.
-pub fn pose_from_ur(p: [f64; 6]) -> Isometry3<f64> {
-    Isometry3::from_parts(
-        Translation3::new(p[0] * 1000.0, p[1] * 1000.0, p[2] * 1000.0),
-        UnitQuaternion::from_scaled_axis(Vector3::new(p[3], p[4], p[5])),
-    )
-}
-
-/// An isometry in mm as UR's `[x, y, z, rx, ry, rz]` (metres, rotation vector).
-pub fn pose_to_ur(pose: &Isometry3<f64>) -> [f64; 6] {
-    let t = pose.translation.vector / 1000.0;
-    let r = pose.rotation.scaled_axis();
-    [t.x, t.y, t.z, r.x, r.y, r.z]
-}
-
 /// The robot mode for RTDE's `robot_mode` number.
 pub fn robot_mode_from_rtde(mode: i32) -> RobotMode {
     match mode {
@@ -434,8 +420,8 @@ impl Fields {
         Ok(Decoded {
             time_s,
             base_from_flange: match offset {
-                Some(offset) => pose_from_ur(tcp) * pose_from_ur(offset).inverse(),
-                None => pose_from_ur(tcp),
+                Some(offset) => ur_pose::from_metres(&tcp) * ur_pose::from_metres(&offset).inverse(),
+                None => ur_pose::from_metres(&tcp),
             },
             tcp_offset_known: offset.is_some(),
             inputs: DigitalInputs(inputs as u32),
@@ -497,7 +483,7 @@ impl Inputs {
                 speed_mm_s,
                 accel_mm_s2,
             } => {
-                let p = pose_to_ur(to);
+                let p = ur_pose::to_metres(to);
                 for (r, x) in [
                     reg::IN_TARGET_X,
                     reg::IN_TARGET_Y,

@@ -1,8 +1,8 @@
 //! Poses as the teach pendant shows them: x, y, z in mm and a rotation vector rx, ry, rz in
 //! radians (the TCP in the installation, the flange pose in the Move tab). Only the text form;
-//! the RTDE form (metres) is in [`crate::ur::link`].
+//! the six numbers and the RTDE form (metres) are [`crate::robot::ur_pose`]'s.
 
-use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::Isometry3;
 
 /// Parses `x,y,z,rx,ry,rz` (mm and radians) into a pose.
 pub fn parse_pose(text: &str) -> Result<Isometry3<f64>, String> {
@@ -18,19 +18,9 @@ pub fn parse_pose(text: &str) -> Result<Isometry3<f64>, String> {
 }
 
 /// The pose of six pendant values (mm, rotation vector in rad).
-pub fn pose_from_values(v: &[f64; 6]) -> Isometry3<f64> {
-    Isometry3::from_parts(
-        Translation3::new(v[0], v[1], v[2]),
-        UnitQuaternion::from_scaled_axis(Vector3::new(v[3], v[4], v[5])),
-    )
-}
-
+pub use crate::robot::ur_pose::from_values as pose_from_values;
 /// The six pendant values of a pose (mm, rotation vector in rad).
-pub fn values_of_pose(pose: &Isometry3<f64>) -> [f64; 6] {
-    let t = pose.translation.vector;
-    let r = pose.rotation.scaled_axis();
-    [t.x, t.y, t.z, r.x, r.y, r.z]
-}
+pub use crate::robot::ur_pose::values_of as values_of_pose;
 
 /// The text form `x,y,z,rx,ry,rz` of a pose, to 4 decimals (0.1 µm, 0.1 mrad is finer than
 /// any TCF).

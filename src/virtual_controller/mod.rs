@@ -908,8 +908,8 @@ impl FieldContext {
         let paused = matches!(st.program, Program::Running { paused: true, .. });
         FieldContext {
             sample: *sample,
-            tcp_pose: crate::ur::link::pose_to_ur(&tcp),
-            tcp_offset: crate::ur::link::pose_to_ur(&flange_from_tcp),
+            tcp_pose: crate::robot::ur_pose::to_metres(&tcp),
+            tcp_offset: crate::robot::ur_pose::to_metres(&flange_from_tcp),
             tcp_speed,
             digital_outputs: st.digital_outputs,
             robot_mode,
@@ -1066,6 +1066,19 @@ fn dashboard_effect(st: &mut State, command: &dashboard::Command, age_s: f64) {
             st.cell.unlock_protective_stop();
             st.protective_stop_at = None;
         }
-        _ => {}
+        // Refused in this state (the reply said so), or changing nothing here: the queries,
+        // `play` and `load` (the reply carries their outcome), the popup.
+        C::PowerOn
+        | C::BrakeRelease
+        | C::UnlockProtectiveStop
+        | C::RobotMode
+        | C::SafetyStatus
+        | C::SafetyMode
+        | C::Play
+        | C::Load(_)
+        | C::CloseSafetyPopup
+        | C::PolyscopeVersion
+        | C::GetRobotModel
+        | C::IsInRemoteControl => {}
     }
 }

@@ -236,35 +236,11 @@ impl Planner {
     }
 }
 
-/// A UR pose (m, rotation vector) as an isometry in mm.
-pub fn iso_mm(p: &[f64; 6]) -> Isometry3<f64> {
-    Isometry3::from_parts(
-        Vector3::new(p[0], p[1], p[2]).scale(1000.0).into(),
-        UnitQuaternion::from_scaled_axis(Vector3::new(p[3], p[4], p[5])),
-    )
-}
-
-/// An isometry in mm as a UR pose (m, rotation vector).
-pub fn pose_m(iso: &Isometry3<f64>) -> [f64; 6] {
-    let t = iso.translation.vector / 1000.0;
-    let r = iso.rotation.scaled_axis();
-    [t.x, t.y, t.z, r.x, r.y, r.z]
-}
-
-/// A UR pose as an isometry in its own unit (m).
-pub fn iso_m(p: &[f64; 6]) -> Isometry3<f64> {
-    Isometry3::from_parts(
-        Vector3::new(p[0], p[1], p[2]).into(),
-        UnitQuaternion::from_scaled_axis(Vector3::new(p[3], p[4], p[5])),
-    )
-}
-
-/// An isometry in m as a UR pose.
-pub fn pose_of(iso: &Isometry3<f64>) -> [f64; 6] {
-    let t = iso.translation.vector;
-    let r = iso.rotation.scaled_axis();
-    [t.x, t.y, t.z, r.x, r.y, r.z]
-}
+// The UR pose form (metres, rotation vector), written once for tcfcal and this interpreter:
+// `iso_mm`/`pose_m` convert to and from mm, `iso_m`/`pose_of` keep URScript's metres.
+pub use crate::robot::ur_pose::{
+    from_metres as iso_mm, from_values as iso_m, to_metres as pose_m, values_of as pose_of,
+};
 
 #[cfg(test)]
 mod tests {
