@@ -172,7 +172,7 @@ impl Model {
     }
 
     fn teach_station(&mut self, index: usize) -> Vec<Effect> {
-        let Some(name) = crate::ur::setup::STATION_NAMES.get(index) else {
+        let Some(name) = crate::workflow::ur_setup::STATION_NAMES.get(index) else {
             return self.refuse("there are only the jog stations A, B, C and D");
         };
         let CellChoice::Ur(setup) = &mut self.cell_choice else {

@@ -28,7 +28,7 @@ use crate::signal::SensorWiring;
 use crate::sim::{GroundTruth, ToolFault};
 
 pub use crate::series::{LiveSample, StepProgress};
-pub use crate::ur::setup::{UrConnection, UrSetup};
+pub use crate::workflow::ur_setup::{UrConnection, UrSetup};
 pub use crate::workflow::{
     CellChoice, Commissioned, CommissionedError, Identifiers, InjectedFaults, MeasuredFor,
     ReferenceTool,

@@ -14,8 +14,8 @@ use crate::files::results::SensorFrameReport;
 use crate::procedure::sensor_body::SensorBody;
 use crate::procedure::{CalibrationKind, CalibrationSettings};
 use crate::ur::UrLink;
-use crate::ur::setup::{UrConnection, UrSetup};
 use crate::workflow::job::{self, Commissioning, FirstMoveCheck, Job, JobError, Watch};
+use crate::workflow::ur_setup::{UrConnection, UrSetup};
 
 /// The options of a job on a robot.
 #[derive(Debug, clap::Args)]

@@ -282,7 +282,7 @@ fn ur_form(ui: &mut Ui, model: &Model, setup: &mut crate::app::UrSetup, intents:
     );
     let connected = model.on_robot() && model.robot_status.is_some();
     egui::Grid::new("stations").striped(true).show(ui, |ui| {
-        for (i, name) in crate::ur::setup::STATION_NAMES.iter().enumerate() {
+        for (i, name) in crate::workflow::ur_setup::STATION_NAMES.iter().enumerate() {
             ui.label(*name);
             match &setup.stations[i] {
                 Some(v) => ui.label(format!(

@@ -420,7 +420,9 @@ impl Fields {
         Ok(Decoded {
             time_s,
             base_from_flange: match offset {
-                Some(offset) => ur_pose::from_metres(&tcp) * ur_pose::from_metres(&offset).inverse(),
+                Some(offset) => {
+                    ur_pose::from_metres(&tcp) * ur_pose::from_metres(&offset).inverse()
+                }
                 None => ur_pose::from_metres(&tcp),
             },
             tcp_offset_known: offset.is_some(),

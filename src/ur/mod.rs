@@ -13,12 +13,12 @@
 //!   package format is the primary and secondary interfaces' one).
 //! - `connect`: the one bounded TCP connect all clients use.
 //! - [`pendant`]: poses as the teach pendant shows them (mm, rotation vector).
-//! - [`setup`]: what the technician enters to reach a robot (address, ports, wiring, taught
-//!   TCF, tool and pin, jog stations), checked field by field.
 //! - [`link`]: [`UrLink`], the `robot::RobotLink` over RTDE, the script and the dashboard.
 //!
 //! The virtual controller that answers these protocols lives outside this module
-//! (`crate::virtual_controller`): the client never depends on the simulator.
+//! (`crate::virtual_controller`): the client never depends on the simulator. The robot form
+//! the technician fills in (address, ports, wiring, taught TCF, pin, housing, stations) is
+//! the job's (`crate::workflow::ur_setup`): the client knows no procedure.
 
 mod connect;
 pub mod dashboard;
@@ -28,7 +28,6 @@ pub mod registers;
 pub mod rtde;
 pub mod script;
 pub mod secondary;
-pub mod setup;
 
 pub use link::{UrError, UrLink, UrOptions};
 

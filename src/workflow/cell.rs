@@ -2,7 +2,7 @@
 //! into the virtual one.
 
 use crate::sim::ToolFault;
-use crate::ur::setup::UrSetup;
+use crate::workflow::ur_setup::UrSetup;
 
 /// Which robot the job works with.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]

@@ -13,6 +13,7 @@ pub mod record;
 pub mod reference;
 pub mod repeat;
 pub mod trace_analysis;
+pub mod ur_setup;
 pub mod virtual_cell;
 
 pub use cell::{CellChoice, InjectedFaults};

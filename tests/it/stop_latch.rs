@@ -290,7 +290,7 @@ fn stop_then_any_command_stops_the_robot_over_the_ur_bridge() {
     let controller =
         tcfcal::virtual_controller::VirtualController::start(&options).expect("controller");
     let a = controller.addrs();
-    let setup = tcfcal::ur::setup::UrSetup {
+    let setup = tcfcal::workflow::ur_setup::UrSetup {
         address: "127.0.0.1".into(),
         rtde_port: a.rtde.port(),
         dashboard_port: a.dashboard.port(),
@@ -299,7 +299,7 @@ fn stop_then_any_command_stops_the_robot_over_the_ur_bridge() {
         // The test machine is shared: a generous watchdog keeps a slow moment from stopping
         // the script.
         watchdog_ms: 500.0,
-        ..tcfcal::ur::setup::UrSetup::default()
+        ..tcfcal::workflow::ur_setup::UrSetup::default()
     };
     let connection = setup.validate().expect("a valid form");
     let worker = Worker::spawn(|| {});
