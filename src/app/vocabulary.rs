@@ -57,20 +57,24 @@ pub enum Command {
 }
 
 impl Command {
-    /// Whether the command moves the robot: such a command is a Start (of a run or a jog),
-    /// the only thing that gets past a STOP raised before it.
-    pub fn moves_the_robot(&self) -> bool {
+    /// The run a command starts: one that moves the robot is a Start (of a run or a jog),
+    /// the only thing that gets past a STOP raised before it; `None` for the others.
+    pub fn run_kind(&self) -> Option<RunKind> {
         match self {
-            Command::Commission { .. }
-            | Command::Calibrate { .. }
-            | Command::Jog { .. }
-            | Command::TurnPin { .. } => true,
+            Command::Commission { .. } => Some(RunKind::Commissioning),
+            Command::Calibrate { plan, .. } => Some(RunKind::Calibration(plan.kind)),
+            Command::Jog { .. } | Command::TurnPin { .. } => Some(RunKind::Jog),
             Command::Connect { .. }
             | Command::ConnectUr(_)
             | Command::SetFaults(_)
             | Command::MountPin
-            | Command::PublishTcf(_) => false,
+            | Command::PublishTcf(_) => None,
         }
+    }
+
+    /// Whether the command moves the robot (it starts a run).
+    pub fn moves_the_robot(&self) -> bool {
+        self.run_kind().is_some()
     }
 }
 

@@ -1,13 +1,15 @@
 //! The worker thread: owns the robot link, runs one procedure at a time and reports back.
 //!
 //! The app talks to it with [`Command`]s and hears from it through [`Event`]s (the app's
-//! vocabulary, beside the model), both over channels. Stop is a latch ([`StopLatch`]): a command that moves the robot is a Start and
-//! takes the latch as it is then; any STOP after it stops that run, running or still queued,
-//! and no later command lowers it. One run at a time: a Start handed over while another run
-//! is still going is refused without moving. While idle
-//! the worker keeps reading the link so the beam indicators stay live and a lost link shows.
-//! The link is the virtual cell or a UR robot ([`CellLink`]); every procedure, the jog, Stop
-//! and a lost link work the same on both.
+//! vocabulary, beside the model), both over channels. Stop is a latch ([`StopLatch`]): a
+//! command that moves the robot is a Start and takes the latch as it is then; any STOP after
+//! it stops that run, running or still queued, and no later command lowers it. One run at a
+//! time: a Start handed over while another run is still going is refused without moving.
+//! While idle the worker keeps reading the link so the beam indicators stay live and a lost
+//! link shows. The link is any robot link (`Box<dyn CellLink>`: the virtual cell or a UR
+//! robot); what only the virtual cell can do (mount the pin, bend the tool, its truth, pull
+//! the cable) is its [`Training`]; every procedure, the jog, Stop and a lost link work the
+//! same on both.
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -30,6 +32,7 @@ use crate::robot::{
 use crate::series::{LiveSample, StepProgress};
 use crate::signal::SensorWiring;
 use crate::sim::technician::{self, Technician};
+use crate::sim::training::{Training, TrainingCell};
 use crate::sim::{Mounted, Pacing, Scenario, SimLink, ToolFault};
 use crate::ur::UrLink;
 use crate::workflow::job::{Commissioning, FirstMoveCheck, Job, Watch};
@@ -135,63 +138,40 @@ impl Worker {
     }
 }
 
-/// The virtual cell as the worker holds it.
-struct VirtualCellLink {
-    link: SimLink,
-    technician: Technician,
-    scenario: Scenario,
+/// A link the worker can hold: any robot link, with what only its kind of cell can do.
+trait CellLink: RobotLink + Send {
+    /// The virtual cell's training controls; `None` on a robot.
+    fn training(&mut self) -> Option<&mut dyn Training> {
+        None
+    }
+
+    /// Publishes an accepted TCF to the robot's program; its publication number.
+    fn publish_tcf(&mut self, _tcf: &Isometry3<f64>) -> Result<i32, String> {
+        Err("the virtual cell has no robot program to apply a TCF to".into())
+    }
 }
 
-/// A UR robot as the worker holds it.
-struct UrCell {
-    link: UrLink,
-    host: String,
+impl CellLink for TrainingCell {
+    fn training(&mut self) -> Option<&mut dyn Training> {
+        Some(self)
+    }
+}
+
+impl CellLink for UrLink {
+    fn publish_tcf(&mut self, tcf: &Isometry3<f64>) -> Result<i32, String> {
+        UrLink::publish_tcf(self, tcf)
+    }
+}
+
+/// The cell the worker owns: its link, and what the worker knows of it.
+struct Cell {
+    link: Box<dyn CellLink>,
     wiring: SensorWiring,
-    /// The arm's model as the dashboard tells it (`None`: it does not), for the reach check.
+    /// The cell in words, for the traces ("robot 10.0.0.5", "virtual cell, scenario ...").
+    source: String,
+    /// The arm's model as the dashboard tells it, for the reach check (`None`: unknown, or
+    /// the virtual cell).
     model: Option<String>,
-}
-
-/// The link the worker owns: the virtual cell or a UR robot.
-enum CellLink {
-    Virtual(Box<VirtualCellLink>),
-    Ur(Box<UrCell>),
-}
-
-impl CellLink {
-    fn robot(&mut self) -> &mut dyn RobotLink {
-        match self {
-            CellLink::Virtual(cell) => &mut cell.link,
-            CellLink::Ur(cell) => &mut cell.link,
-        }
-    }
-
-    fn wiring(&self) -> SensorWiring {
-        match self {
-            CellLink::Virtual(cell) => cell.link.wiring(),
-            CellLink::Ur(cell) => cell.wiring,
-        }
-    }
-
-    fn link_state(&self) -> LinkState {
-        match self {
-            CellLink::Virtual(cell) => cell.link.link_state(),
-            CellLink::Ur(cell) => cell.link.link_state(),
-        }
-    }
-
-    fn virtual_cell(&mut self) -> Option<&mut VirtualCellLink> {
-        match self {
-            CellLink::Virtual(cell) => Some(cell),
-            CellLink::Ur(_) => None,
-        }
-    }
-
-    fn source(&self) -> String {
-        match self {
-            CellLink::Virtual(cell) => format!("virtual cell, scenario {}", cell.scenario.name),
-            CellLink::Ur(cell) => format!("robot {}", cell.host),
-        }
-    }
 }
 
 /// The sample rate in robot time: samples counted over at least half a second.
@@ -241,7 +221,7 @@ struct WorkerThread {
     cut_link: Arc<AtomicBool>,
     repaint: Box<dyn Fn() + Send>,
     last_repaint: Instant,
-    cell: Option<CellLink>,
+    cell: Option<Cell>,
     rate: RateMeter,
     /// The idle status the window was last woken for: a robot standing still is shown at
     /// a modest rate, not at the idle poll's.
@@ -303,16 +283,16 @@ impl IdleShown {
 /// A link the trainer can unplug: once `cut` is raised every call of the virtual cell fails
 /// as a lost link (a real robot's cable is pulled by hand).
 struct Unpluggable<'a> {
-    cell: &'a mut CellLink,
+    cell: &'a mut Cell,
     cut: &'a AtomicBool,
 }
 
 impl Unpluggable<'_> {
     fn check(&mut self) {
         if self.cut.swap(false, Ordering::SeqCst)
-            && let Some(cell) = self.cell.virtual_cell()
+            && let Some(training) = self.cell.link.training()
         {
-            cell.link.cut_link("the cable was pulled (training)");
+            training.pull_cable();
         }
     }
 }
@@ -320,17 +300,17 @@ impl Unpluggable<'_> {
 impl RobotLink for Unpluggable<'_> {
     fn send(&mut self, motion: Motion) -> Result<MotionId, LinkError> {
         self.check();
-        self.cell.robot().send(motion)
+        self.cell.link.send(motion)
     }
     fn stop(&mut self) -> Result<(), LinkError> {
-        self.cell.robot().stop()
+        self.cell.link.stop()
     }
     fn poll(&mut self, out: &mut Vec<Sample>) -> Result<(), LinkError> {
         self.check();
-        self.cell.robot().poll(out)
+        self.cell.link.poll(out)
     }
     fn link_state(&self) -> LinkState {
-        self.cell.link_state()
+        self.cell.link.link_state()
     }
 }
 
@@ -371,7 +351,7 @@ impl WorkerThread {
 
     fn idle_poll(&mut self) {
         let Some(cell) = &mut self.cell else { return };
-        let wiring = cell.wiring();
+        let wiring = cell.wiring;
         let mut link = Unpluggable {
             cell,
             cut: &self.cut_link,
@@ -416,13 +396,8 @@ impl WorkerThread {
 
     fn handle(&mut self, queued: Queued) {
         let Queued { command, start } = queued;
-        let Some(start) = start else {
+        let (Some(start), Some(kind)) = (start, command.run_kind()) else {
             return self.carry_out(command, None);
-        };
-        let kind = match &command {
-            Command::Commission { .. } => RunKind::Commissioning,
-            Command::Calibrate { plan, .. } => RunKind::Calibration(plan.kind),
-            _ => RunKind::Jog,
         };
         if start.behind_a_run {
             // The window starts nothing while a run goes: whatever sent this, it moves nothing,
@@ -455,8 +430,8 @@ impl WorkerThread {
             Command::Connect { choice, faults } => self.connect(choice, faults),
             Command::ConnectUr(connection) => self.connect_ur(*connection),
             Command::SetFaults(faults) => {
-                if let Some(cell) = self.cell.as_mut().and_then(CellLink::virtual_cell) {
-                    apply_receiver_faults(&mut cell.link, faults);
+                if let Some(training) = self.training() {
+                    training.set_receiver_faults(faults.dirty_lens, faults.y_beam_turned_deg);
                 }
             }
             Command::Commission {
@@ -466,8 +441,8 @@ impl WorkerThread {
             } => self.commission(robot.map(|r| *r), &housing, &ids, &stop),
             Command::PublishTcf(tcf) => self.publish_tcf(tcf),
             Command::MountPin => {
-                if let Some(cell) = self.cell.as_mut().and_then(CellLink::virtual_cell) {
-                    cell.link.mount(Mounted::Pin);
+                if let Some(training) = self.training() {
+                    training.mount(Mounted::Pin);
                 }
             }
             Command::Jog { delta_mm } => self.jog(JogMove::By(delta_mm.into()), &stop),
@@ -559,21 +534,18 @@ impl WorkerThread {
             sensor_body: connection.sensor_body,
             targets: None,
         };
-        self.cell = Some(CellLink::Ur(Box::new(UrCell {
-            link,
-            host,
+        self.cell = Some(Cell {
+            link: Box::new(link),
             wiring: connection.wiring,
+            source: format!("robot {host}"),
             model: arm,
-        })));
+        });
         self.emit(Event::Connected(Box::new(info)));
     }
 
     fn publish_tcf(&mut self, tcf: Isometry3<f64>) {
         let outcome = match &mut self.cell {
-            Some(CellLink::Ur(cell)) => cell.link.publish_tcf(&tcf),
-            Some(CellLink::Virtual(_)) => {
-                Err("the virtual cell has no robot program to apply a TCF to".into())
-            }
+            Some(cell) => cell.link.publish_tcf(&tcf),
             None => Err("no robot is connected; connect first (screen 1)".into()),
         };
         match outcome {
@@ -617,7 +589,12 @@ impl WorkerThread {
                         targets: Some(Technician::intended_points(&truth)),
                         truth: Some(truth),
                     };
-                    self.cell = Some(CellLink::Virtual(Box::new(cell)));
+                    self.cell = Some(Cell {
+                        wiring: cell.link.wiring(),
+                        source: format!("virtual cell, scenario {}", cell.scenario.name),
+                        model: None,
+                        link: Box::new(cell),
+                    });
                     self.emit(Event::Connected(Box::new(info)));
                 }
                 Err(why) => self.emit(Event::ConnectFailed(why)),
@@ -650,7 +627,7 @@ impl WorkerThread {
         let Some(cell) = self.cell.as_mut() else {
             return Err("no cell is connected; connect first (screen 1)".into());
         };
-        let wiring = cell.wiring();
+        let wiring = cell.wiring;
         let mut link = Unpluggable {
             cell,
             cut: &self.cut_link,
@@ -747,28 +724,28 @@ impl WorkerThread {
             });
             return;
         };
-        let wiring = cell.wiring();
-        let request = match (cell, robot) {
-            (CellLink::Virtual(cell), None) => {
+        let wiring = cell.wiring;
+        let model = cell.model.clone();
+        let request = match (cell.link.training(), robot) {
+            (Some(training), None) => {
                 // The simulated technician mounts the pin and jogs it near A, B, C, D.
-                cell.link.mount(Mounted::Pin);
-                let pin = technician::pin_geometry(&cell.scenario);
-                let truth = cell.link.ground_truth_for_tests_and_training();
+                training.mount(Mounted::Pin);
+                let (stations, pin) = training.jog_stations();
                 Commissioning {
-                    stations: cell.technician.jog_stations(&truth, &pin),
+                    stations,
                     pin,
                     wiring,
                     housing: *housing,
                     first_move: None,
                 }
             }
-            (CellLink::Ur(cell), Some(robot)) => Commissioning {
+            (None, Some(robot)) => Commissioning {
                 stations: robot.stations,
                 pin: robot.pin,
                 wiring,
                 housing: *housing,
                 first_move: Some(FirstMoveCheck {
-                    model: cell.model.clone(),
+                    model,
                     shown: Some(robot.first_move),
                 }),
             },
@@ -789,8 +766,8 @@ impl WorkerThread {
                 "no cell is connected; connect first (screen 1)".into(),
             );
         };
-        if let Some(cell) = self.cell.as_mut().and_then(CellLink::virtual_cell) {
-            cell.link.mount(Mounted::Tool);
+        if let Some(training) = self.training() {
+            training.mount(Mounted::Tool);
         }
         self.report_run(run.trace, records);
         match run.result {
@@ -816,12 +793,10 @@ impl WorkerThread {
         };
         // The virtual cell's technician mounts the tool and the trainer's fault comes with it;
         // on a robot the technician did it before pressing Continue, and there is no truth.
-        let truth = cell.virtual_cell().map(|cell| {
-            cell.link.mount(Mounted::Tool);
-            cell.link.set_tool_fault(tool_fault);
-            cell.link
-                .ground_truth_for_tests_and_training()
-                .flange_from_tool
+        let truth = cell.link.training().map(|training| {
+            training.mount(Mounted::Tool);
+            training.set_tool_fault(tool_fault);
+            training.ground_truth().flange_from_tool
         });
         let sensor_from_base = plan.frame.base_from_sensor.inverse();
         let mut watch = self.live_watch(
@@ -912,10 +887,13 @@ impl WorkerThread {
 
     fn fail(&mut self, kind: RunKind, message: String) {
         // A lost link is reported first, so the run's failure is the last word.
-        let lost = self.cell.as_ref().and_then(|cell| match cell.link_state() {
-            LinkState::Lost { reason } => Some(reason),
-            LinkState::Connected => None,
-        });
+        let lost = self
+            .cell
+            .as_ref()
+            .and_then(|cell| match cell.link.link_state() {
+                LinkState::Lost { reason } => Some(reason),
+                LinkState::Connected => None,
+            });
         if let Some(reason) = lost {
             self.cell = None;
             self.stop.raise();
@@ -924,10 +902,15 @@ impl WorkerThread {
         self.emit(Event::Failed { kind, message });
     }
 
+    /// The virtual cell's training controls, when that is the cell.
+    fn training(&mut self) -> Option<&mut dyn Training> {
+        self.cell.as_mut()?.link.training()
+    }
+
     fn source(&self) -> String {
         self.cell
             .as_ref()
-            .map_or_else(String::new, CellLink::source)
+            .map_or_else(String::new, |cell| cell.source.clone())
     }
 }
 
@@ -1051,25 +1034,12 @@ fn blocked(wiring: SensorWiring, sample: &Sample) -> [bool; 2] {
     ]
 }
 
-fn apply_receiver_faults(link: &mut SimLink, faults: InjectedFaults) {
-    link.set_dirty_lens(Beam::X, faults.dirty_lens[0]);
-    link.set_dirty_lens(Beam::Y, faults.dirty_lens[1]);
-    let turn = faults.y_beam_turned_deg;
-    link.set_misalignment(
-        Beam::Y,
-        (turn != 0.0).then_some(crate::sim::Misalignment {
-            in_plane_deg: turn,
-            out_of_plane_deg: 0.0,
-        }),
-    );
-}
-
 fn build_virtual_cell(
     scenario: &str,
     seed: u64,
     speed_factor: Option<f64>,
     faults: InjectedFaults,
-) -> Result<VirtualCellLink, String> {
+) -> Result<TrainingCell, String> {
     let scenario = Scenario::load(scenario).map_err(|e| e.to_string())?;
     let pacing = match speed_factor {
         Some(speed_factor) => Pacing::RealTime { speed_factor },
@@ -1081,10 +1051,11 @@ fn build_virtual_cell(
     // The reference is measured with a good tool; the fault comes with the calibration.
     link.set_tool_fault(None);
     link.mount(Mounted::Tool);
-    apply_receiver_faults(&mut link, faults);
-    Ok(VirtualCellLink {
+    let mut cell = TrainingCell {
         link,
         technician: Technician::new(seed),
         scenario,
-    })
+    };
+    cell.set_receiver_faults(faults.dirty_lens, faults.y_beam_turned_deg);
+    Ok(cell)
 }

@@ -11,6 +11,7 @@ pub mod scenario;
 pub mod sensor;
 pub mod technician;
 pub mod tool;
+pub mod training;
 
 pub use link::{GroundTruth, MAX_LAG_WALL_S, Pacing, SimError, SimLink};
 pub use scenario::{Scenario, ScenarioError};

@@ -1156,26 +1156,16 @@ fn an_automatic_sweep_that_would_hit_a_smaller_housing_ends_before_the_move() {
     );
     let why = model.error.clone().expect("the run ended with an error");
     assert!(
-        why.contains("the motion guard refused")
+        why.contains("refused before it moved")
             && why.contains("the pin would")
             && why.contains("head"),
         "{why}"
     );
     assert!(model.commissioned.is_none());
-    // Nothing that moved came near it: the guard refused the move before it was sent.
-    let trace = model.last_trace.clone().expect("the run's trace");
-    let recording = trace.recording().expect("readable");
-    let poses: Vec<Isometry3<f64>> = recording
-        .samples
-        .iter()
-        .map(|s| s.base_from_flange)
-        .collect();
-    assert!(poses.len() > 1000, "{} samples", poses.len());
-    let (gap, _) = least_gap_to(&truth, &poses, &pin, [60.0, 30.0, 25.0, 100.0]);
-    assert!(
-        gap > 2.0,
-        "the pin came within {gap:.2} mm of the smaller housing"
-    );
+    // Nothing moved: the planned sweep was checked against the housing before the first
+    // motion, so the run has no trace and nothing was recorded.
+    assert!(model.last_trace.is_none(), "a run went ahead");
+    let _ = (truth, pin);
 }
 
 #[test]
