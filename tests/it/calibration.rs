@@ -3,8 +3,7 @@
 //!
 //! Tolerances are a few times the benchmark's targets so that fixed seeds never flake.
 
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, OnceLock};
+use std::sync::OnceLock;
 
 use nalgebra::{Isometry3, Point3, Translation3, Vector3};
 use tcfcal::files::results::CalibrationReport;
@@ -173,8 +172,7 @@ fn a_repeat_study_reports_the_sample_rms_spread() {
     let mut cell = cell("ur10e-nominal");
     cell.link.set_tool_fault(Some(BENT));
     let plan = cell.plan(CalibrationKind::Full, cell.reference.flange_from_tool);
-    let guard = tool_guard(&cell.commissioning);
-    let study = repeat_study(&mut cell.link, &plan, &guard, 4);
+    let study = repeat_study(&mut cell.link, &plan, 4);
     assert_eq!(study.results.iter().filter(|r| r.is_ok()).count(), 4);
     let tcps: Vec<Vector3<f64>> = study
         .results
@@ -567,21 +565,27 @@ fn stop_stops_the_robot_at_once() {
     let cell = cell("ideal");
     let plan = cell.plan(CalibrationKind::Full, cell.reference.flange_from_tool);
     let mut link = cell.link.clone();
-    let stop = Arc::new(AtomicBool::new(false));
+    let stop = tcfcal::procedure::StopLatch::new();
+    let run_stop = stop.start_run();
     let mut runner = Runner::new(plan, tool_guard(&cell.commissioning), link.wiring());
     let started = link.time_s();
     let press_at = started + 1.2;
     let mut pressed_at = None;
-    let result = drive(&mut runner, &mut link, Some(&stop), |runner, samples| {
-        if let Some(last) = samples.last()
-            && last.time_s >= press_at
-            && pressed_at.is_none()
-        {
-            stop.store(true, Ordering::SeqCst);
-            pressed_at = Some(last.time_s);
-        }
-        let _ = runner;
-    });
+    let result = drive(
+        &mut runner,
+        &mut link,
+        Some(&run_stop),
+        |runner, samples| {
+            if let Some(last) = samples.last()
+                && last.time_s >= press_at
+                && pressed_at.is_none()
+            {
+                stop.raise();
+                pressed_at = Some(last.time_s);
+            }
+            let _ = runner;
+        },
+    );
     assert_eq!(result.unwrap_err(), ProcedureError::StoppedByOperator);
     let recording = runner.recording();
     let pressed = pressed_at.unwrap();
@@ -1011,11 +1015,12 @@ fn a_beam_that_never_changes_points_to_the_wiring_or_the_polarity() {
     let pin = technician::pin_geometry(&scenario);
     let stations = technician::Technician::new(5)
         .jog_stations(&link.ground_truth_for_tests_and_training(), &pin);
-    let (result, _) = job::commission(&mut link, job::commissioning_plan(stations, pin, wiring));
-    let error = result.expect_err("nothing on that input");
+    let request = job::Commissioning::at_stations(stations, pin, wiring);
+    let run = job::unrecorded(&mut link, "", |job| job.commission(&request));
+    let error = run.result.expect_err("nothing on that input");
     let text = error.to_string();
     match &error {
-        ProcedureError::BeamNeverChanged { beam, input, .. } => {
+        job::JobError::Procedure(ProcedureError::BeamNeverChanged { beam, input, .. }) => {
             assert_eq!(*beam, Beam::Y, "{text}");
             assert_eq!(*input, wiring.y_beam_input, "{text}");
         }

@@ -176,7 +176,7 @@ impl Model {
     }
 
     fn teach_station(&mut self, index: usize) -> Vec<Effect> {
-        let Some(name) = crate::ur::setup::STATION_NAMES.get(index) else {
+        let Some(name) = crate::workflow::ur_setup::STATION_NAMES.get(index) else {
             return self.refuse("there are only the jog stations A, B, C and D");
         };
         let CellChoice::Ur(setup) = &mut self.cell_choice else {
@@ -220,6 +220,7 @@ impl Model {
                 Command::Commission {
                     robot: None,
                     housing,
+                    ids: self.identifiers.clone(),
                 },
             );
         }
@@ -253,6 +254,7 @@ impl Model {
                     first_move,
                 })),
                 housing,
+                ids: self.identifiers.clone(),
             },
         )
     }
@@ -293,6 +295,7 @@ impl Model {
             Command::Calibrate {
                 plan: Box::new(plan),
                 tool_fault: fault,
+                ids: self.identifiers.clone(),
             },
         )
     }

@@ -19,6 +19,7 @@ mod intents;
 mod outcomes;
 pub mod sensor_view;
 pub mod session;
+mod vocabulary;
 pub mod worker;
 
 use nalgebra::{Isometry3, Point3};
@@ -33,14 +34,15 @@ use crate::signal::SensorWiring;
 use crate::sim::{GroundTruth, ToolFault};
 
 pub use crate::series::{LiveSample, StepProgress};
-pub use crate::ur::setup::{UrConnection, UrSetup};
+pub use crate::workflow::ur_setup::{UrConnection, UrSetup};
 pub use crate::workflow::{
     CellChoice, Commissioned, CommissionedError, Identifiers, InjectedFaults, MeasuredFor,
     ReferenceTool,
 };
 pub use history::{HistoryRow, HistoryScreen, Record};
 pub use outcomes::{ShellEvent, WrittenFile};
-pub use worker::{Command, Event, JogEdge, RobotCommissioning, RobotStatus, Worker, WorkerGone};
+pub use vocabulary::{Command, Event, JogEdge, RobotCommissioning, RobotStatus};
+pub use worker::{Worker, WorkerGone};
 
 /// The screens, in the order the job goes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
@@ -979,6 +981,8 @@ impl Model {
                 self.jog_edges.extend(edges);
             }
             Event::Trace(trace) => self.last_trace = Some(trace),
+            // Kept by the shell (`record_effects`).
+            Event::Record(_) => {}
             Event::Log(line) => self.log_line(line),
         }
     }

@@ -1,152 +1,42 @@
 //! The worker thread: owns the robot link, runs one procedure at a time and reports back.
 //!
-//! The app talks to it with [`Command`]s and hears from it through [`Event`]s, both over
-//! channels; Stop is an `AtomicBool` the running procedure polls between samples. While idle
-//! the worker keeps reading the link so the beam indicators stay live and a lost link shows.
-//! The link is the virtual cell or a UR robot ([`CellLink`]); every procedure, the jog, Stop
-//! and a lost link work the same on both.
+//! The app talks to it with [`Command`]s and hears from it through [`Event`]s (the app's
+//! vocabulary, beside the model), both over channels. Stop is a latch ([`StopLatch`]): a
+//! command that moves the robot is a Start and takes the latch as it is then; any STOP after
+//! it stops that run, running or still queued, and no later command lowers it. One run at a
+//! time: a Start handed over while another run is still going is refused without moving.
+//! While idle the worker keeps reading the link so the beam indicators stay live and a lost
+//! link shows. The link is any robot link (`Box<dyn CellLink>`: the virtual cell or a UR
+//! robot); what only the virtual cell can do (mount the pin, bend the tool, its truth, pull
+//! the cable) is its [`Training`]; every procedure, the jog, Stop and a lost link work the
+//! same on both.
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
+
 use std::sync::mpsc::{self, Receiver, RecvTimeoutError, Sender};
 use std::time::{Duration, Instant};
 
 use nalgebra::Isometry3;
 
-use super::{CellChoice, CellInfo, InjectedFaults, RobotInfo, RunKind, UrConnection};
-use crate::files::results::CalibrationReport;
-use crate::files::trace::{ProcedureTrace, TraceFile};
+use super::vocabulary::{Command, Event, JogEdge, RobotCommissioning, RobotStatus};
+use super::{CellChoice, CellInfo, Identifiers, InjectedFaults, RobotInfo, RunKind, UrConnection};
+use crate::files::trace::TraceFile;
 use crate::geometry::Beam;
-use crate::procedure::Recording;
 use crate::procedure::jog::{JogMove, jog_motion};
-use crate::procedure::sensor_body::{HousingGuard, SensorBody};
-use crate::procedure::{
-    CalibrationPlan, CalibrationResult, CommissioningPlan, CommissioningResult,
-    CommissioningSettings, JogStation, PinGeometry, Plan, Runner, drive,
-};
+use crate::procedure::sensor_body::SensorBody;
+use crate::procedure::{CalibrationPlan, RunStop, RunView, StopLatch};
 use crate::robot::{
     LinkError, LinkState, Motion, MotionId, RobotLink, RobotMode, SafetyStatus, Sample,
 };
 use crate::series::{LiveSample, StepProgress};
 use crate::signal::SensorWiring;
 use crate::sim::technician::{self, Technician};
+use crate::sim::training::{Training, TrainingCell};
 use crate::sim::{Mounted, Pacing, Scenario, SimLink, ToolFault};
 use crate::ur::UrLink;
-
-/// What the app asks the worker to do.
-#[derive(Debug, Clone, PartialEq)]
-pub enum Command {
-    /// Build the virtual cell.
-    Connect {
-        choice: CellChoice,
-        faults: InjectedFaults,
-    },
-    /// Connect to a UR robot (RTDE, dashboard, control script).
-    ConnectUr(Box<UrConnection>),
-    /// Apply the receiver faults of the virtual cell.
-    SetFaults(InjectedFaults),
-    /// Commission the sensor with the pin by automatic sweeps at A, B, C, D: on a robot from
-    /// the technician's jog stations, on the virtual cell (`None`) from its simulated
-    /// technician's; every move checked against the sensor's `housing`.
-    Commission {
-        robot: Option<Box<RobotCommissioning>>,
-        housing: SensorBody,
-    },
-    /// The virtual cell's technician mounts the calibration pin (manual commissioning; on a
-    /// robot the technician does it by hand, and this does nothing).
-    MountPin,
-    /// Publish an accepted TCF to the robot's program (UR: the `IN_TCF_*` registers).
-    PublishTcf(Isometry3<f64>),
-    /// Move the flange by `delta_mm` (base frame) slowly, watching the beams.
-    Jog { delta_mm: [f64; 3] },
-    /// Turn the pin about the flange until it points along `pin_direction` (base frame),
-    /// slowly, the flange staying where it is.
-    TurnPin { pin_direction: [f64; 3] },
-    /// Run a calibration; on the virtual cell the tool first gets `tool_fault`.
-    Calibrate {
-        plan: Box<CalibrationPlan>,
-        tool_fault: Option<ToolFault>,
-    },
-}
-
-/// What commissioning on a robot needs from the technician.
-#[derive(Debug, Clone, PartialEq)]
-pub struct RobotCommissioning {
-    pub stations: [JogStation; 4],
-    pub pin: PinGeometry,
-    /// The first move as the screen showed it before Start (its speed is the plan's).
-    pub first_move: crate::procedure::stations_check::FirstMove,
-}
-
-/// The robot's state as the idle worker reads it.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct RobotStatus {
-    pub robot_mode: RobotMode,
-    pub safety: SafetyStatus,
-    pub base_from_flange: Isometry3<f64>,
-    /// Samples per second of robot time over the last half second or more.
-    pub rate_hz: Option<f64>,
-}
-
-impl RobotStatus {
-    /// The state a sample reports, with the rate counted so far.
-    fn of(sample: &Sample, rate_hz: Option<f64>) -> Self {
-        RobotStatus {
-            robot_mode: sample.robot_mode,
-            safety: sample.safety,
-            base_from_flange: sample.base_from_flange,
-            rate_hz,
-        }
-    }
-}
-
-/// A beam edge seen while jogging: where the flange was when the beam changed.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct JogEdge {
-    pub beam: Beam,
-    pub became_blocked: bool,
-    pub flange_mm: [f64; 3],
-}
-
-/// What the worker reports.
-#[derive(Debug, Clone)]
-pub enum Event {
-    Connected(Box<CellInfo>),
-    ConnectFailed(String),
-    /// Beam states and the robot's state read while idle.
-    Beams {
-        time_s: f64,
-        blocked: [bool; 2],
-        status: RobotStatus,
-    },
-    /// The robot holds the accepted TCF for its program.
-    TcfPublished {
-        sequence: i32,
-        tcf: Isometry3<f64>,
-    },
-    PublishFailed(String),
-    Samples(Vec<LiveSample>),
-    Progress(Vec<StepProgress>),
-    Commissioned(Box<CommissioningResult>),
-    Calibrated {
-        result: Box<CalibrationResult>,
-        /// The true tool frame during the run (virtual cell only).
-        truth: Option<Isometry3<f64>>,
-    },
-    Failed {
-        kind: RunKind,
-        message: String,
-    },
-    LinkLost(String),
-    /// A jog step ended (also after Stop or a failure: the flange is where it stopped).
-    Jogged {
-        flange_mm: [f64; 3],
-        edges: Vec<JogEdge>,
-    },
-    /// The trace of the run that just ended (samples, steps, result or error).
-    Trace(Box<TraceFile>),
-    Log(String),
-}
+use crate::workflow::job::{Commissioning, FirstMoveCheck, Job, Watch};
+use crate::workflow::{NotRecorded, RunRecord, RunRecorder};
 
 /// The worker thread is no longer there to take commands.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
@@ -155,10 +45,27 @@ pub struct WorkerGone;
 
 /// The app's handle on the worker thread.
 pub struct Worker {
-    commands: Sender<Command>,
+    commands: Sender<Queued>,
     events: Receiver<Event>,
-    stop: Arc<AtomicBool>,
+    stop: StopLatch,
+    /// A Start was handed over and its run has not ended yet.
+    run_going: Arc<AtomicBool>,
     cut_link: Arc<AtomicBool>,
+}
+
+/// A command on its way to the worker thread; a Start carries how it was started.
+struct Queued {
+    command: Command,
+    start: Option<Start>,
+}
+
+/// How a command that moves the robot was started.
+struct Start {
+    /// The Stop as this run sees it: raised by any STOP after the Start.
+    stop: RunStop,
+    /// Another run was still going when this Start was handed over: it is no Start of a new
+    /// run and is refused.
+    behind_a_run: bool,
 }
 
 impl Worker {
@@ -166,12 +73,15 @@ impl Worker {
     pub fn spawn(repaint: impl Fn() + Send + 'static) -> Self {
         let (commands, command_rx) = mpsc::channel();
         let (event_tx, events) = mpsc::channel();
-        let stop = Arc::new(AtomicBool::new(false));
+        let stop = StopLatch::new();
+        let run_going = Arc::new(AtomicBool::new(false));
         let cut_link = Arc::new(AtomicBool::new(false));
         let thread = WorkerThread {
             commands: command_rx,
             events: event_tx,
             stop: stop.clone(),
+            run_going: run_going.clone(),
+            in_run: false,
             cut_link: cut_link.clone(),
             repaint: Box::new(repaint),
             last_repaint: Instant::now(),
@@ -188,19 +98,28 @@ impl Worker {
             commands,
             events,
             stop,
+            run_going,
             cut_link,
         }
     }
 
-    /// Hands a command to the worker. A worker that has died shows as a lost link.
+    /// Hands a command to the worker. A command that moves the robot is a Start: a STOP
+    /// raised after this call stops it, and it is refused if another run is still going.
+    /// No command lowers a STOP. A worker that has died shows as a lost link.
     pub fn send(&self, command: Command) -> Result<(), WorkerGone> {
-        self.stop.store(false, Ordering::SeqCst);
-        self.commands.send(command).map_err(|_| WorkerGone)
+        let start = command.moves_the_robot().then(|| Start {
+            stop: self.stop.start_run(),
+            behind_a_run: self.run_going.swap(true, Ordering::SeqCst),
+        });
+        self.commands
+            .send(Queued { command, start })
+            .map_err(|_| WorkerGone)
     }
 
-    /// The operator's Stop: the running procedure stops the robot at once.
+    /// The operator's Stop: the running procedure stops the robot at once, and every run
+    /// started before it (one still queued too) stays stopped.
     pub fn raise_stop(&self) {
-        self.stop.store(true, Ordering::SeqCst);
+        self.stop.raise();
     }
 
     /// For training and tests: the virtual cell's cable is pulled.
@@ -219,61 +138,40 @@ impl Worker {
     }
 }
 
-/// The virtual cell as the worker holds it.
-struct VirtualCellLink {
-    link: SimLink,
-    technician: Technician,
-    scenario: Scenario,
+/// A link the worker can hold: any robot link, with what only its kind of cell can do.
+trait CellLink: RobotLink + Send {
+    /// The virtual cell's training controls; `None` on a robot.
+    fn training(&mut self) -> Option<&mut dyn Training> {
+        None
+    }
+
+    /// Publishes an accepted TCF to the robot's program; its publication number.
+    fn publish_tcf(&mut self, _tcf: &Isometry3<f64>) -> Result<i32, String> {
+        Err("the virtual cell has no robot program to apply a TCF to".into())
+    }
 }
 
-/// A UR robot as the worker holds it.
-struct UrCell {
-    link: UrLink,
-    host: String,
+impl CellLink for TrainingCell {
+    fn training(&mut self) -> Option<&mut dyn Training> {
+        Some(self)
+    }
+}
+
+impl CellLink for UrLink {
+    fn publish_tcf(&mut self, tcf: &Isometry3<f64>) -> Result<i32, String> {
+        UrLink::publish_tcf(self, tcf)
+    }
+}
+
+/// The cell the worker owns: its link, and what the worker knows of it.
+struct Cell {
+    link: Box<dyn CellLink>,
     wiring: SensorWiring,
-}
-
-/// The link the worker owns: the virtual cell or a UR robot.
-enum CellLink {
-    Virtual(Box<VirtualCellLink>),
-    Ur(Box<UrCell>),
-}
-
-impl CellLink {
-    fn robot(&mut self) -> &mut dyn RobotLink {
-        match self {
-            CellLink::Virtual(cell) => &mut cell.link,
-            CellLink::Ur(cell) => &mut cell.link,
-        }
-    }
-
-    fn wiring(&self) -> SensorWiring {
-        match self {
-            CellLink::Virtual(cell) => cell.link.wiring(),
-            CellLink::Ur(cell) => cell.wiring,
-        }
-    }
-
-    fn link_state(&self) -> LinkState {
-        match self {
-            CellLink::Virtual(cell) => cell.link.link_state(),
-            CellLink::Ur(cell) => cell.link.link_state(),
-        }
-    }
-
-    fn virtual_cell(&mut self) -> Option<&mut VirtualCellLink> {
-        match self {
-            CellLink::Virtual(cell) => Some(cell),
-            CellLink::Ur(_) => None,
-        }
-    }
-
-    fn source(&self) -> String {
-        match self {
-            CellLink::Virtual(cell) => format!("virtual cell, scenario {}", cell.scenario.name),
-            CellLink::Ur(cell) => format!("robot {}", cell.host),
-        }
-    }
+    /// The cell in words, for the traces ("robot 10.0.0.5", "virtual cell, scenario ...").
+    source: String,
+    /// The arm's model as the dashboard tells it, for the reach check (`None`: unknown, or
+    /// the virtual cell).
+    model: Option<String>,
 }
 
 /// The sample rate in robot time: samples counted over at least half a second.
@@ -314,13 +212,16 @@ impl RateMeter {
 }
 
 struct WorkerThread {
-    commands: Receiver<Command>,
+    commands: Receiver<Queued>,
     events: Sender<Event>,
-    stop: Arc<AtomicBool>,
+    stop: StopLatch,
+    run_going: Arc<AtomicBool>,
+    /// A run is being carried out and has not yet reported its end.
+    in_run: bool,
     cut_link: Arc<AtomicBool>,
     repaint: Box<dyn Fn() + Send>,
     last_repaint: Instant,
-    cell: Option<CellLink>,
+    cell: Option<Cell>,
     rate: RateMeter,
     /// The idle status the window was last woken for: a robot standing still is shown at
     /// a modest rate, not at the idle poll's.
@@ -382,16 +283,16 @@ impl IdleShown {
 /// A link the trainer can unplug: once `cut` is raised every call of the virtual cell fails
 /// as a lost link (a real robot's cable is pulled by hand).
 struct Unpluggable<'a> {
-    cell: &'a mut CellLink,
+    cell: &'a mut Cell,
     cut: &'a AtomicBool,
 }
 
 impl Unpluggable<'_> {
     fn check(&mut self) {
         if self.cut.swap(false, Ordering::SeqCst)
-            && let Some(cell) = self.cell.virtual_cell()
+            && let Some(training) = self.cell.link.training()
         {
-            cell.link.cut_link("the cable was pulled (training)");
+            training.pull_cable();
         }
     }
 }
@@ -399,17 +300,17 @@ impl Unpluggable<'_> {
 impl RobotLink for Unpluggable<'_> {
     fn send(&mut self, motion: Motion) -> Result<MotionId, LinkError> {
         self.check();
-        self.cell.robot().send(motion)
+        self.cell.link.send(motion)
     }
     fn stop(&mut self) -> Result<(), LinkError> {
-        self.cell.robot().stop()
+        self.cell.link.stop()
     }
     fn poll(&mut self, out: &mut Vec<Sample>) -> Result<(), LinkError> {
         self.check();
-        self.cell.robot().poll(out)
+        self.cell.link.poll(out)
     }
     fn link_state(&self) -> LinkState {
-        self.cell.link_state()
+        self.cell.link.link_state()
     }
 }
 
@@ -425,6 +326,10 @@ impl WorkerThread {
     }
 
     fn emit(&mut self, event: Event) {
+        // A run's end frees the way for the next Start before the window hears of it.
+        if self.in_run && event.ends_a_run() {
+            self.end_run();
+        }
         let urgent = !matches!(event, Event::Samples(_) | Event::Beams { .. });
         let repaint_after = if urgent { Duration::ZERO } else { LIVE_REFRESH };
         self.send(event, repaint_after);
@@ -446,7 +351,7 @@ impl WorkerThread {
 
     fn idle_poll(&mut self) {
         let Some(cell) = &mut self.cell else { return };
-        let wiring = cell.wiring();
+        let wiring = cell.wiring;
         let mut link = Unpluggable {
             cell,
             cut: &self.cut_link,
@@ -478,30 +383,81 @@ impl WorkerThread {
             }
             Err(error) => {
                 self.cell = None;
+                self.stop.raise();
                 self.emit(Event::LinkLost(error.to_string()));
             }
         }
     }
 
-    fn handle(&mut self, command: Command) {
+    fn end_run(&mut self) {
+        self.in_run = false;
+        self.run_going.store(false, Ordering::SeqCst);
+    }
+
+    fn handle(&mut self, queued: Queued) {
+        let Queued { command, start } = queued;
+        let (Some(start), Some(kind)) = (start, command.run_kind()) else {
+            return self.carry_out(command, None);
+        };
+        if start.behind_a_run {
+            // The window starts nothing while a run goes: whatever sent this, it moves nothing,
+            // and the run that is going keeps its own end.
+            self.emit(Event::Log(format!(
+                "refused: a {} was asked for while another run was still going; nothing moved",
+                kind.describe()
+            )));
+            return;
+        }
+        self.in_run = true;
+        if start.stop.is_raised() {
+            self.emit(Event::Failed {
+                kind,
+                message: "stopped by the operator before it started; nothing moved".into(),
+            });
+        } else {
+            self.carry_out(command, Some(start.stop));
+        }
+        if self.in_run {
+            self.end_run();
+        }
+    }
+
+    /// Carries out a command. `stop` is its Start's view of the Stop: a command that moves
+    /// always has one ([`Worker::send`]); the others do not look at it.
+    fn carry_out(&mut self, command: Command, stop: Option<RunStop>) {
+        let stop = stop.unwrap_or_else(|| self.stop.start_run());
         match command {
             Command::Connect { choice, faults } => self.connect(choice, faults),
             Command::ConnectUr(connection) => self.connect_ur(*connection),
             Command::SetFaults(faults) => {
-                if let Some(cell) = self.cell.as_mut().and_then(CellLink::virtual_cell) {
-                    apply_receiver_faults(&mut cell.link, faults);
+                if let Some(training) = self.training() {
+                    training.set_cell_faults(
+                        faults.dirty_lens,
+                        faults.y_beam_turned_deg,
+                        faults.safety,
+                    );
                 }
             }
-            Command::Commission { robot, housing } => self.commission(robot.map(|r| *r), &housing),
+            Command::Commission {
+                robot,
+                housing,
+                ids,
+            } => self.commission(robot.map(|r| *r), &housing, &ids, &stop),
             Command::PublishTcf(tcf) => self.publish_tcf(tcf),
             Command::MountPin => {
-                if let Some(cell) = self.cell.as_mut().and_then(CellLink::virtual_cell) {
-                    cell.link.mount(Mounted::Pin);
+                if let Some(training) = self.training() {
+                    training.mount(Mounted::Pin);
                 }
             }
-            Command::Jog { delta_mm } => self.jog(JogMove::By(delta_mm.into())),
-            Command::TurnPin { pin_direction } => self.jog(JogMove::PinAlong(pin_direction.into())),
-            Command::Calibrate { plan, tool_fault } => self.calibrate(*plan, tool_fault),
+            Command::Jog { delta_mm } => self.jog(JogMove::By(delta_mm.into()), &stop),
+            Command::TurnPin { pin_direction } => {
+                self.jog(JogMove::PinAlong(pin_direction.into()), &stop)
+            }
+            Command::Calibrate {
+                plan,
+                tool_fault,
+                ids,
+            } => self.calibrate(*plan, tool_fault, &ids, &stop),
         }
     }
 
@@ -521,7 +477,7 @@ impl WorkerThread {
         };
         let controller = link.controller_version();
         let frequency_hz = link.frequency_hz();
-        let (model, polyscope_version, robot_mode, safety_mode) = match link.dashboard() {
+        let (arm, model, polyscope_version, robot_mode, safety_mode) = match link.dashboard() {
             Some(d) => {
                 let ask = |r: Result<String, crate::ur::dashboard::DashboardError>| {
                     r.unwrap_or_else(|e| format!("unknown ({e})"))
@@ -531,26 +487,31 @@ impl WorkerThread {
                 use crate::ur::dashboard::Command;
                 match d.polyscope_version() {
                     Ok(software) => {
-                        let model = if Command::GetRobotModel.available_in(&software) {
-                            ask(d.robot_model())
-                        } else {
-                            "unknown (PolyScope before 3.12 / 5.6 does not tell)".to_owned()
+                        let asked = Command::GetRobotModel
+                            .available_in(&software)
+                            .then(|| d.robot_model());
+                        let arm = asked.as_ref().and_then(|r| r.as_ref().ok().cloned());
+                        let model = match asked {
+                            Some(answer) => ask(answer),
+                            None => {
+                                "unknown (PolyScope before 3.12 / 5.6 does not tell)".to_owned()
+                            }
                         };
                         let mode = ask(d.robot_mode().map(|m| m.to_string()));
                         let safety = ask(d.safety_for(&software).map(|s| s.to_string()));
-                        (model, software.text, mode, safety)
+                        (arm, model, software.text, mode, safety)
                     }
                     Err(e) => {
                         let version = format!("unknown ({e})");
                         let mode = ask(d.robot_mode().map(|m| m.to_string()));
                         let safety = ask(d.safety_mode().map(|s| s.to_string()));
-                        (version.clone(), version, mode, safety)
+                        (None, version.clone(), version, mode, safety)
                     }
                 }
             }
             None => {
                 let none = || "unknown (no dashboard)".to_string();
-                (none(), none(), none(), none())
+                (None, none(), none(), none(), none())
             }
         };
         let info = CellInfo {
@@ -577,20 +538,18 @@ impl WorkerThread {
             sensor_body: connection.sensor_body,
             targets: None,
         };
-        self.cell = Some(CellLink::Ur(Box::new(UrCell {
-            link,
-            host,
+        self.cell = Some(Cell {
+            link: Box::new(link),
             wiring: connection.wiring,
-        })));
+            source: format!("robot {host}"),
+            model: arm,
+        });
         self.emit(Event::Connected(Box::new(info)));
     }
 
     fn publish_tcf(&mut self, tcf: Isometry3<f64>) {
         let outcome = match &mut self.cell {
-            Some(CellLink::Ur(cell)) => cell.link.publish_tcf(&tcf),
-            Some(CellLink::Virtual(_)) => {
-                Err("the virtual cell has no robot program to apply a TCF to".into())
-            }
+            Some(cell) => cell.link.publish_tcf(&tcf),
             None => Err("no robot is connected; connect first (screen 1)".into()),
         };
         match outcome {
@@ -634,7 +593,12 @@ impl WorkerThread {
                         targets: Some(Technician::intended_points(&truth)),
                         truth: Some(truth),
                     };
-                    self.cell = Some(CellLink::Virtual(Box::new(cell)));
+                    self.cell = Some(Cell {
+                        wiring: cell.link.wiring(),
+                        source: format!("virtual cell, scenario {}", cell.scenario.name),
+                        model: None,
+                        link: Box::new(cell),
+                    });
                     self.emit(Event::Connected(Box::new(info)));
                 }
                 Err(why) => self.emit(Event::ConnectFailed(why)),
@@ -642,11 +606,11 @@ impl WorkerThread {
         }
     }
 
-    fn jog(&mut self, motion: JogMove) {
+    fn jog(&mut self, motion: JogMove, stop: &RunStop) {
         let mut edges = Vec::new();
         let mut flange = [0.0; 3];
         self.rate.restart();
-        let outcome = self.jog_inner(motion, &mut edges, &mut flange);
+        let outcome = self.jog_inner(motion, stop, &mut edges, &mut flange);
         self.rate.restart();
         if let Err(message) = outcome {
             self.fail(RunKind::Jog, message);
@@ -660,13 +624,14 @@ impl WorkerThread {
     fn jog_inner(
         &mut self,
         motion: JogMove,
+        stop: &RunStop,
         edges: &mut Vec<JogEdge>,
         flange: &mut [f64; 3],
     ) -> Result<(), String> {
         let Some(cell) = self.cell.as_mut() else {
             return Err("no cell is connected; connect first (screen 1)".into());
         };
-        let wiring = cell.wiring();
+        let wiring = cell.wiring;
         let mut link = Unpluggable {
             cell,
             cut: &self.cut_link,
@@ -684,7 +649,7 @@ impl WorkerThread {
         let mut samples_at_rest = 0usize;
         let started = Instant::now();
         loop {
-            if self.stop.load(Ordering::SeqCst) && !stop_sent {
+            if stop.is_raised() && !stop_sent {
                 stop_sent = true;
                 link.stop().map_err(|e| e.to_string())?;
             }
@@ -748,7 +713,13 @@ impl WorkerThread {
         }
     }
 
-    fn commission(&mut self, robot: Option<RobotCommissioning>, housing: &SensorBody) {
+    fn commission(
+        &mut self,
+        robot: Option<RobotCommissioning>,
+        housing: &SensorBody,
+        ids: &Identifiers,
+        stop: &RunStop,
+    ) {
         let kind = RunKind::Commissioning;
         let Some(cell) = &mut self.cell else {
             self.emit(Event::Failed {
@@ -757,46 +728,31 @@ impl WorkerThread {
             });
             return;
         };
-        let wiring = cell.wiring();
-        let first_move = robot.as_ref().map(|r| r.first_move);
-        let (stations, pin) = match (cell, robot) {
-            (CellLink::Virtual(cell), None) => {
+        let wiring = cell.wiring;
+        let model = cell.model.clone();
+        let request = match (cell.link.training(), robot) {
+            (Some(training), None) => {
                 // The simulated technician mounts the pin and jogs it near A, B, C, D.
-                cell.link.mount(Mounted::Pin);
-                let pin = technician::pin_geometry(&cell.scenario);
-                let truth = cell.link.ground_truth_for_tests_and_training();
-                (cell.technician.jog_stations(&truth, &pin), pin)
-            }
-            (CellLink::Ur(cell), Some(robot)) => {
-                // The flange may have been jogged since the screen showed the first move:
-                // it runs as shown or not at all.
-                let plan =
-                    crate::workflow::job::commissioning_plan(robot.stations, robot.pin, wiring);
-                let now = match fresh_sample(&mut cell.link) {
-                    Ok(sample) => crate::procedure::stations_check::first_move(
-                        &plan,
-                        &sample.base_from_flange,
-                    ),
-                    Err(why) => Err(why),
-                };
-                match now {
-                    Ok(now)
-                        if now.speed_mm_s <= robot.first_move.speed_mm_s
-                            && now.distance_mm <= robot.first_move.distance_mm + 10.0 => {}
-                    Ok(_) => {
-                        self.fail(
-                            kind,
-                            "the robot moved since Start was pressed: check where it is and press Start again".into(),
-                        );
-                        return;
-                    }
-                    Err(why) => {
-                        self.fail(kind, why);
-                        return;
-                    }
+                training.mount(Mounted::Pin);
+                let (stations, pin) = training.jog_stations();
+                Commissioning {
+                    stations,
+                    pin,
+                    wiring,
+                    housing: *housing,
+                    first_move: None,
                 }
-                (robot.stations, robot.pin)
             }
+            (None, Some(robot)) => Commissioning {
+                stations: robot.stations,
+                pin: robot.pin,
+                wiring,
+                housing: *housing,
+                first_move: Some(FirstMoveCheck {
+                    model,
+                    shown: Some(robot.first_move),
+                }),
+            },
             _ => {
                 self.fail(
                     kind,
@@ -805,35 +761,32 @@ impl WorkerThread {
                 return;
             }
         };
-        let mut plan = CommissioningPlan {
-            stations,
-            pin,
-            wiring,
-            settings: CommissioningSettings::default(),
+        let mut watch = self.live_watch(wiring, Isometry3::identity(), None);
+        let Some((run, records)) =
+            self.run_job(stop, ids, &mut watch, |job| job.commission(&request))
+        else {
+            return self.fail(
+                kind,
+                "no cell is connected; connect first (screen 1)".into(),
+            );
         };
-        if let Some(first) = &first_move {
-            plan.settings.approach_speed_mm_s = first.speed_mm_s;
+        if let Some(training) = self.training() {
+            training.mount(Mounted::Tool);
         }
-        let mut guard = plan.guard();
-        // The housing as the stations place it: a move that would bring the pin into a head
-        // or the base plate ends the run before it is sent.
-        guard.housing = HousingGuard::from_stations(housing, &plan.stations, &plan.pin);
-        let procedure = ProcedureTrace::commissioning(&plan);
-        let runner = Runner::new(plan, guard, wiring);
-        let (outcome, recording) = self.run_procedure(runner, wiring, Isometry3::identity(), None);
-        if let Some(cell) = self.cell.as_mut().and_then(CellLink::virtual_cell) {
-            cell.link.mount(Mounted::Tool);
-        }
-        let mut trace = TraceFile::new(self.source(), procedure, &recording);
-        trace.error = outcome.as_ref().err().cloned();
-        self.emit(Event::Trace(Box::new(trace)));
-        match outcome {
+        self.report_run(run.trace, records);
+        match run.result {
             Ok(result) => self.emit(Event::Commissioned(Box::new(result))),
-            Err(message) => self.fail(kind, message),
+            Err(error) => self.fail(kind, error.to_string()),
         }
     }
 
-    fn calibrate(&mut self, plan: CalibrationPlan, tool_fault: Option<ToolFault>) {
+    fn calibrate(
+        &mut self,
+        plan: CalibrationPlan,
+        tool_fault: Option<ToolFault>,
+        ids: &Identifiers,
+        stop: &RunStop,
+    ) {
         let kind = RunKind::Calibration(plan.kind);
         let Some(cell) = &mut self.cell else {
             self.emit(Event::Failed {
@@ -844,127 +797,129 @@ impl WorkerThread {
         };
         // The virtual cell's technician mounts the tool and the trainer's fault comes with it;
         // on a robot the technician did it before pressing Continue, and there is no truth.
-        let truth = cell.virtual_cell().map(|cell| {
-            cell.link.mount(Mounted::Tool);
-            cell.link.set_tool_fault(tool_fault);
-            cell.link
-                .ground_truth_for_tests_and_training()
-                .flange_from_tool
+        let truth = cell.link.training().map(|training| {
+            training.mount(Mounted::Tool);
+            training.set_tool_fault(tool_fault);
+            training.ground_truth().flange_from_tool
         });
-        let wiring = plan.wiring;
-        let guard = crate::procedure::MotionGuard::around(plan.frame.origin(), plan.frame.z_axis());
         let sensor_from_base = plan.frame.base_from_sensor.inverse();
-        let tool = plan.guess.flange_from_tool;
-        let procedure = ProcedureTrace::calibration(&plan);
-        let runner = Runner::new(plan, guard, wiring);
-        let (outcome, recording) = self.run_procedure(runner, wiring, tool, Some(sensor_from_base));
-        let mut trace = TraceFile::new(self.source(), procedure, &recording);
-        match &outcome {
-            Ok(result) => {
-                trace.result = serde_json::to_value(CalibrationReport::new(result)).ok();
-            }
-            Err(message) => trace.error = Some(message.clone()),
-        }
-        self.emit(Event::Trace(Box::new(trace)));
-        match outcome {
+        let mut watch = self.live_watch(
+            plan.wiring,
+            plan.guess.flange_from_tool,
+            Some(sensor_from_base),
+        );
+        let Some((run, records)) = self.run_job(stop, ids, &mut watch, |job| job.calibrate(plan))
+        else {
+            return self.fail(
+                kind,
+                "no cell is connected; connect first (screen 1)".into(),
+            );
+        };
+        self.report_run(run.trace, records);
+        match run.result {
             Ok(result) => self.emit(Event::Calibrated {
                 result: Box::new(result),
                 truth,
             }),
-            Err(message) => self.fail(kind, message),
+            Err(error) => self.fail(kind, error.to_string()),
+        }
+    }
+
+    /// The live plots and progress of a run, fed to the window as it goes.
+    fn live_watch(
+        &mut self,
+        wiring: SensorWiring,
+        flange_from_tool: Isometry3<f64>,
+        sensor_from_base: Option<Isometry3<f64>>,
+    ) -> LiveWatch {
+        self.rate.restart();
+        LiveWatch {
+            events: self.events.clone(),
+            wiring,
+            flange_from_tool,
+            sensor_from_base,
+            rate: std::mem::take(&mut self.rate),
+            buffer: Vec::new(),
+            last_progress: (usize::MAX, usize::MAX),
+            last_flush: Instant::now(),
+            last_status: None,
+        }
+    }
+
+    /// Runs one run of the job on the link, `watch` showing it; its outcome and the records
+    /// it made for the history.
+    fn run_job<T>(
+        &mut self,
+        stop: &RunStop,
+        ids: &Identifiers,
+        watch: &mut LiveWatch,
+        run: impl FnOnce(&mut Job<'_>) -> T,
+    ) -> Option<(T, Vec<RunRecord>)> {
+        let source = self.source();
+        let cell = self.cell.as_mut()?;
+        let mut link = Unpluggable {
+            cell,
+            cut: &self.cut_link,
+        };
+        let mut records = Kept::default();
+        let mut shown = Shown {
+            watch: &mut *watch,
+            repaint: &self.repaint,
+        };
+        let outcome = run(&mut Job {
+            link: &mut link,
+            stop: Some(stop),
+            watch: &mut shown,
+            recorder: &mut records,
+            ids,
+            source: &source,
+        });
+        self.rate = std::mem::take(&mut watch.rate);
+        Some((outcome, records.0))
+    }
+
+    /// The run's trace, then what it asks the history to keep (the model pairs each record
+    /// with the trace it just received).
+    fn report_run(&mut self, trace: Option<TraceFile>, records: Vec<RunRecord>) {
+        if let Some(trace) = trace {
+            self.emit(Event::Trace(Box::new(trace)));
+        }
+        for record in records {
+            self.emit(Event::Record(Box::new(record)));
         }
     }
 
     fn fail(&mut self, kind: RunKind, message: String) {
         // A lost link is reported first, so the run's failure is the last word.
-        let lost = self.cell.as_ref().and_then(|cell| match cell.link_state() {
-            LinkState::Lost { reason } => Some(reason),
-            LinkState::Connected => None,
-        });
+        let lost = self
+            .cell
+            .as_ref()
+            .and_then(|cell| match cell.link.link_state() {
+                LinkState::Lost { reason } => Some(reason),
+                LinkState::Connected => None,
+            });
         if let Some(reason) = lost {
             self.cell = None;
+            self.stop.raise();
             self.emit(Event::LinkLost(reason));
         }
         self.emit(Event::Failed { kind, message });
     }
 
-    /// Drives one procedure to its end, streaming samples and progress.
-    fn run_procedure<P: Plan>(
-        &mut self,
-        mut runner: Runner<P>,
-        wiring: SensorWiring,
-        flange_from_tool: Isometry3<f64>,
-        sensor_from_base: Option<Isometry3<f64>>,
-    ) -> (Result<P::Output, String>, Recording) {
-        let Some(cell) = self.cell.as_mut() else {
-            return (Err("no cell is connected".into()), Recording::default());
-        };
-        let mut link = Unpluggable {
-            cell,
-            cut: &self.cut_link,
-        };
-        let stop = self.stop.clone();
-        let mut last_progress = (usize::MAX, usize::MAX);
-        let mut buffer = Vec::new();
-        let mut last_flush = Instant::now();
-        let events = self.events.clone();
-        let repaint = &self.repaint;
-        self.rate.restart();
-        let rate = &mut self.rate;
-        let mut last_status = None;
-        let result = drive(&mut runner, &mut link, Some(&stop), |runner, samples| {
-            let rate_hz = rate.add(samples);
-            if let Some(last) = samples.last() {
-                last_status = Some((last.time_s, RobotStatus::of(last, rate_hz)));
-            }
-            for sample in samples {
-                buffer.push(LiveSample::from_robot(
-                    sample,
-                    wiring,
-                    &flange_from_tool,
-                    sensor_from_base.as_ref(),
-                ));
-            }
-            let recording = runner.recording();
-            let progress = (recording.steps.len(), recording.finished_steps());
-            if progress != last_progress {
-                last_progress = progress;
-                let steps = progress_of(runner.plan(), recording);
-                let _ = events.send(Event::Samples(std::mem::take(&mut buffer)));
-                let _ = events.send(Event::Progress(steps));
-            }
-            if buffer.len() >= 2000 || last_flush.elapsed() > Duration::from_millis(15) {
-                last_flush = Instant::now();
-                let blocked = buffer.last().map(|s| s.blocked);
-                let _ = events.send(Event::Samples(std::mem::take(&mut buffer)));
-                // The pose too (the samples carry only a point): the sensor drawing's pin.
-                if let (Some((time_s, status)), Some(blocked)) = (last_status, blocked) {
-                    let _ = events.send(Event::Beams {
-                        time_s,
-                        blocked,
-                        status,
-                    });
-                }
-                repaint();
-            }
-        });
-        let _ = events.send(Event::Samples(buffer));
-        let _ = events.send(Event::Progress(progress_of(
-            runner.plan(),
-            runner.recording(),
-        )));
-        (result.map_err(|e| e.to_string()), runner.into_recording())
+    /// The virtual cell's training controls, when that is the cell.
+    fn training(&mut self) -> Option<&mut dyn Training> {
+        self.cell.as_mut()?.link.training()
     }
 
     fn source(&self) -> String {
         self.cell
             .as_ref()
-            .map_or_else(String::new, CellLink::source)
+            .map_or_else(String::new, |cell| cell.source.clone())
     }
 }
 
-fn progress_of<P: Plan>(plan: &P, recording: &crate::procedure::Recording) -> Vec<StepProgress> {
-    recording
+fn progress_of(run: &dyn RunView) -> Vec<StepProgress> {
+    run.recording()
         .steps
         .iter()
         .map(|s| StepProgress {
@@ -972,9 +927,108 @@ fn progress_of<P: Plan>(plan: &P, recording: &crate::procedure::Recording) -> Ve
             sent_s: s.sent_s,
             over_s: s.over_s,
             circle: matches!(s.step.motion, Motion::Circle(_)),
-            point: plan.point_of(s.step.tag),
+            point: run.point_of(s.step.tag),
         })
         .collect()
+}
+
+/// What the window is shown of a run as it goes: the live samples, the progress list, the
+/// robot's pose and rate, handed over every 15 ms and at each new step.
+struct LiveWatch {
+    events: Sender<Event>,
+    wiring: SensorWiring,
+    flange_from_tool: Isometry3<f64>,
+    sensor_from_base: Option<Isometry3<f64>>,
+    rate: RateMeter,
+    buffer: Vec<LiveSample>,
+    last_progress: (usize, usize),
+    last_flush: Instant,
+    last_status: Option<(f64, RobotStatus)>,
+}
+
+impl LiveWatch {
+    /// Takes in a batch of samples; true when the window should be woken.
+    fn samples(&mut self, run: &dyn RunView, samples: &[Sample]) -> bool {
+        let rate_hz = self.rate.add(samples);
+        if let Some(last) = samples.last() {
+            self.last_status = Some((last.time_s, RobotStatus::of(last, rate_hz)));
+        }
+        for sample in samples {
+            self.buffer.push(LiveSample::from_robot(
+                sample,
+                self.wiring,
+                &self.flange_from_tool,
+                self.sensor_from_base.as_ref(),
+            ));
+        }
+        let recording = run.recording();
+        let progress = (recording.steps.len(), recording.finished_steps());
+        if progress != self.last_progress {
+            self.last_progress = progress;
+            let _ = self
+                .events
+                .send(Event::Samples(std::mem::take(&mut self.buffer)));
+            let _ = self.events.send(Event::Progress(progress_of(run)));
+        }
+        if self.buffer.len() >= 2000 || self.last_flush.elapsed() > LIVE_REFRESH {
+            self.last_flush = Instant::now();
+            let blocked = self.buffer.last().map(|s| s.blocked);
+            let _ = self
+                .events
+                .send(Event::Samples(std::mem::take(&mut self.buffer)));
+            // The pose too (the samples carry only a point): the sensor drawing's pin.
+            if let (Some((time_s, status)), Some(blocked)) = (self.last_status, blocked) {
+                let _ = self.events.send(Event::Beams {
+                    time_s,
+                    blocked,
+                    status,
+                });
+            }
+            return true;
+        }
+        false
+    }
+
+    /// The run's last samples and its final progress.
+    fn finished(&mut self, run: &dyn RunView) {
+        let _ = self
+            .events
+            .send(Event::Samples(std::mem::take(&mut self.buffer)));
+        let _ = self.events.send(Event::Progress(progress_of(run)));
+    }
+}
+
+/// The live watch with the window's wake-up call.
+struct Shown<'a> {
+    watch: &'a mut LiveWatch,
+    repaint: &'a (dyn Fn() + Send),
+}
+
+impl Watch for Shown<'_> {
+    fn samples(&mut self, run: &dyn RunView, samples: &[Sample]) {
+        if self.watch.samples(run, samples) {
+            (self.repaint)();
+        }
+    }
+
+    fn finished(&mut self, run: &dyn RunView) {
+        self.watch.finished(run);
+    }
+
+    fn note(&mut self, line: &str) {
+        let _ = self.watch.events.send(Event::Log(line.to_owned()));
+    }
+}
+
+/// The records a run asks the history to keep, handed to the window after its trace.
+#[derive(Default)]
+struct Kept(Vec<RunRecord>);
+
+impl RunRecorder for Kept {
+    fn record(&mut self, run: &RunRecord, _trace: Option<&TraceFile>) -> Result<(), NotRecorded> {
+        self.0.push(run.clone());
+        Ok(())
+    }
 }
 
 fn blocked(wiring: SensorWiring, sample: &Sample) -> [bool; 2] {
@@ -984,30 +1038,12 @@ fn blocked(wiring: SensorWiring, sample: &Sample) -> [bool; 2] {
     ]
 }
 
-fn apply_receiver_faults(link: &mut SimLink, faults: InjectedFaults) {
-    // The trainer's safety state: only a change acts (a protective stop the cell raised
-    // itself stays until the trainer picks a state).
-    if link.safety_status() != faults.safety {
-        link.set_safety(faults.safety);
-    }
-    link.set_dirty_lens(Beam::X, faults.dirty_lens[0]);
-    link.set_dirty_lens(Beam::Y, faults.dirty_lens[1]);
-    let turn = faults.y_beam_turned_deg;
-    link.set_misalignment(
-        Beam::Y,
-        (turn != 0.0).then_some(crate::sim::Misalignment {
-            in_plane_deg: turn,
-            out_of_plane_deg: 0.0,
-        }),
-    );
-}
-
 fn build_virtual_cell(
     scenario: &str,
     seed: u64,
     speed_factor: Option<f64>,
     faults: InjectedFaults,
-) -> Result<VirtualCellLink, String> {
+) -> Result<TrainingCell, String> {
     let scenario = Scenario::load(scenario).map_err(|e| e.to_string())?;
     let pacing = match speed_factor {
         Some(speed_factor) => Pacing::RealTime { speed_factor },
@@ -1019,10 +1055,11 @@ fn build_virtual_cell(
     // The reference is measured with a good tool; the fault comes with the calibration.
     link.set_tool_fault(None);
     link.mount(Mounted::Tool);
-    apply_receiver_faults(&mut link, faults);
-    Ok(VirtualCellLink {
+    let mut cell = TrainingCell {
         link,
         technician: Technician::new(seed),
         scenario,
-    })
+    };
+    cell.set_cell_faults(faults.dirty_lens, faults.y_beam_turned_deg, faults.safety);
+    Ok(cell)
 }

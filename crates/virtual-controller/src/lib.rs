@@ -1161,11 +1161,11 @@ impl FieldContext {
         let paused = matches!(st.program, Program::Running { paused: true, .. });
         FieldContext {
             sample: *sample,
-            tcp_pose: crate::ur::link::pose_to_ur(&tcp),
-            target_tcp_pose: crate::ur::link::pose_to_ur(
+            tcp_pose: crate::robot::ur_pose::to_metres(&tcp),
+            target_tcp_pose: crate::robot::ur_pose::to_metres(
                 &(st.cell.target_pose() * flange_from_tcp),
             ),
-            tcp_offset: crate::ur::link::pose_to_ur(&flange_from_tcp),
+            tcp_offset: crate::robot::ur_pose::to_metres(&flange_from_tcp),
             tcp_speed,
             joints: st.cell.joints_at(sample.time_s),
             digital_outputs: st.digital_outputs,

@@ -18,6 +18,7 @@ mod recording;
 mod runner;
 pub mod sensor_body;
 pub mod stations_check;
+mod stop;
 
 pub use calibration::{
     CalibrationKind, CalibrationPlan, CalibrationResult, CalibrationSettings, CircleSummary,
@@ -27,11 +28,12 @@ pub use commissioning::{
     CommissioningPlan, CommissioningResult, CommissioningSettings, EdgeCapture, jog_sweeps,
     pin_pointing,
 };
-pub use drive::{drive, run_plan};
+pub use drive::{RunView, drive, run_plan};
 pub use guard::{GUARD_MAX_ACCEL_MM_S2, GuardRefusal, MotionGuard};
 pub use pin::{JogStation, PinGeometry};
 pub use recording::{RecordedStep, Recording};
 pub use runner::{Action, Observation, Runner, START_LIMIT_S};
+pub use stop::{RunStop, StopLatch};
 
 use thiserror::Error;
 

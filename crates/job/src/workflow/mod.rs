@@ -9,13 +9,16 @@ pub mod commissioned;
 pub mod identifiers;
 pub mod job;
 pub mod measured_for;
+pub mod record;
 pub mod reference;
 pub mod repeat;
 pub mod trace_analysis;
+pub mod ur_setup;
 pub mod virtual_cell;
 
 pub use cell::{CellChoice, InjectedFaults};
 pub use commissioned::{Commissioned, CommissionedError};
 pub use identifiers::Identifiers;
 pub use measured_for::MeasuredFor;
+pub use record::{NoRecord, NotRecorded, RunRecord, RunRecorder};
 pub use reference::ReferenceTool;
