@@ -21,7 +21,7 @@
 //! the job's (`tcfcal_job::workflow::ur_setup`): the client knows no procedure.
 #![forbid(unsafe_code)]
 
-use tcfcal_core::{procedure, robot, signal};
+use tcfcal_core::robot;
 
 mod connect;
 pub mod dashboard;

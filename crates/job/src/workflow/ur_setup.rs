@@ -5,8 +5,8 @@
 
 use nalgebra::Isometry3;
 
-use crate::UrOptions;
-use crate::pendant;
+use crate::ur::UrOptions;
+use crate::ur::pendant;
 use crate::procedure::sensor_body::SensorBody;
 use crate::procedure::{JogStation, PinGeometry};
 use crate::signal::SensorWiring;
@@ -50,10 +50,10 @@ impl Default for UrSetup {
     fn default() -> Self {
         UrSetup {
             address: "192.168.0.10".into(),
-            rtde_port: crate::rtde::RTDE_PORT,
-            dashboard_port: crate::dashboard::DASHBOARD_PORT,
-            secondary_port: crate::SECONDARY_PORT,
-            primary_port: crate::PRIMARY_PORT,
+            rtde_port: crate::ur::rtde::RTDE_PORT,
+            dashboard_port: crate::ur::dashboard::DASHBOARD_PORT,
+            secondary_port: crate::ur::SECONDARY_PORT,
+            primary_port: crate::ur::PRIMARY_PORT,
             x_beam_input: 0,
             y_beam_input: 1,
             active_low: true,
