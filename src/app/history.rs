@@ -4,6 +4,7 @@
 use super::{Effect, Event, Model};
 use crate::files::trace::TraceFile;
 use crate::history::{Entry, EntryKind, TraceState};
+use crate::procedure::CommissioningResult;
 
 /// A run for the shell to record: the entry (the shell stamps the time) and its trace.
 #[derive(Debug, Clone, PartialEq)]
@@ -82,7 +83,8 @@ impl Model {
     /// so `last_trace` is this run's.
     pub(super) fn record_effects(&self, event: &Event) -> Vec<Effect> {
         let entry = match event {
-            Event::Commissioned(result) => Entry::commissioning(result, &self.identifiers, 0),
+            // Recorded with the frame it offers (`Model::offer_commissioned`).
+            Event::Commissioned(_) => return Vec::new(),
             Event::Calibrated { result, .. } => Entry::calibration(
                 result,
                 (self.settings.tolerance_mm, self.settings.tolerance_deg),
@@ -114,10 +116,40 @@ impl Model {
             }
             _ => return Vec::new(),
         };
+        let mut entry = entry;
+        if self.on_overridden_frame() {
+            entry.note = join_note(
+                &entry.note,
+                "measured in a sensor frame whose RE-MOUNT verdict was overridden",
+            );
+        }
         vec![Effect::Record(Box::new(Record {
             entry,
             trace: self.last_trace.clone(),
         }))]
+    }
+
+    /// The history row of a commissioning measured `how` (the shell stamps the time).
+    pub(super) fn commissioning_record(
+        &self,
+        result: &CommissioningResult,
+        how: &str,
+        trace: Option<Box<TraceFile>>,
+    ) -> Record {
+        let mut entry = Entry::commissioning(result, &self.identifiers, 0);
+        entry.note = format!("{how}: {}", entry.note);
+        Record { entry, trace }
+    }
+
+    /// The history row of an overridden RE-MOUNT verdict: no measurement, the decision.
+    pub(super) fn override_record(&self, advice: &str) -> Record {
+        let mut entry = Entry::failed(EntryKind::Commissioning, "", &self.identifiers, 0);
+        entry.error = None;
+        entry.verdict = crate::history::Verdict::Outside;
+        entry.note = format!(
+            "RE-MOUNT verdict overridden by the technician ({advice}); the runs after this measure in that sensor frame anyway"
+        );
+        Record { entry, trace: None }
     }
 
     /// The History screen's row `index` asked to open its trace.
@@ -140,6 +172,15 @@ impl Model {
             Some(TraceState::None) => self.refuse("no trace was kept for this run"),
             None => self.refuse("that row is no longer in the history; press Refresh"),
         }
+    }
+}
+
+/// A row's note with one more thing said.
+fn join_note(note: &str, more: &str) -> String {
+    if note.is_empty() {
+        more.to_owned()
+    } else {
+        format!("{note}; {more}")
     }
 }
 

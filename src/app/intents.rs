@@ -3,13 +3,12 @@
 //! faults, results, files), which changes the model and returns the [`Effect`]s the shell must
 //! carry out.
 
-use nalgebra::Point3;
-
 use crate::geometry::JogPoint;
 
 use super::{
-    CellChoice, Command, Commissioned, Effect, Intent, KeepOrDrop, ManualCapture, ManualPass,
-    MeasuredElsewhere, Model, PinAttitude, RobotCommissioning, RunKind, RunState, Screen,
+    CellChoice, Command, Commissioned, Effect, FrameChoice, Intent, KeepOrDrop, ManualCapture,
+    ManualPass, MeasuredElsewhere, Model, PinAttitude, RobotCommissioning, RunKind, RunState,
+    Screen,
 };
 use crate::procedure::CalibrationKind;
 use crate::sim::ToolFault;
@@ -44,6 +43,8 @@ impl Model {
                 Vec::new()
             }
             Intent::AnswerMeasuredElsewhere(answer) => self.answer_measured_elsewhere(answer),
+            Intent::AnswerFrameChange(choice) => self.answer_frame_change(choice),
+            Intent::OverrideRemount => self.override_remount(),
             // Manual jogging and capture.
             Intent::Jog { axis, positive } => self.jog(axis, positive),
             Intent::SetJogStep(step) => {
@@ -99,7 +100,10 @@ impl Model {
             Intent::AnalyseLastRun => self.analyse_last_run(),
             // Files.
             Intent::SaveSession => vec![Effect::SaveSessionDialog],
-            Intent::OpenSession => vec![Effect::OpenSessionDialog],
+            Intent::OpenSession => match self.run_in_the_way("opening a session") {
+                Some(why) => self.refuse(&why),
+                None => vec![Effect::OpenSessionDialog],
+            },
             Intent::OpenTrace => vec![Effect::OpenTraceDialog],
             Intent::CloseOpenedTrace => {
                 self.opened_trace = None;
@@ -141,6 +145,11 @@ impl Model {
     }
 
     fn set_identifiers(&mut self, identifiers: super::Identifiers) -> Vec<Effect> {
+        if identifiers != self.identifiers
+            && let Some(why) = self.run_in_the_way("renaming the cell, sensor or tool")
+        {
+            return self.refuse(&why);
+        }
         if identifiers != self.identifiers {
             self.identifiers = identifiers;
             self.unsaved = true;
@@ -172,6 +181,9 @@ impl Model {
     }
 
     fn teach_station(&mut self, index: usize) -> Vec<Effect> {
+        if let Some(why) = self.run_in_the_way("teaching a jog station") {
+            return self.refuse(&why);
+        }
         let Some(name) = crate::ur::setup::STATION_NAMES.get(index) else {
             return self.refuse("there are only the jog stations A, B, C and D");
         };
@@ -194,6 +206,9 @@ impl Model {
     }
 
     fn load_stations(&mut self) -> Vec<Effect> {
+        if let Some(why) = self.run_in_the_way("loading the jog stations") {
+            return self.refuse(&why);
+        }
         if !matches!(self.cell_choice, CellChoice::Ur(_)) {
             return self.refuse("jog stations are for a UR robot (choose UR robot on screen 1)");
         }
@@ -203,6 +218,9 @@ impl Model {
     fn start_commissioning(&mut self) -> Vec<Effect> {
         if self.is_running() {
             return self.refuse("a run is in progress");
+        }
+        if let Some(why) = self.question_pending() {
+            return self.refuse(why);
         }
         let Some((pin, housing)) = self.cell.as_ref().map(|c| (c.pin, c.sensor_body)) else {
             return self.refuse("connect to a cell first (screen 1)");
@@ -257,6 +275,9 @@ impl Model {
         if self.is_running() {
             return self.refuse("a run is in progress");
         }
+        if let Some(why) = self.question_pending() {
+            return self.refuse(why);
+        }
         if let Some(question) = self.measured_elsewhere(kind) {
             self.log_line(format!("asking before the run: {question}"));
             self.measured_elsewhere = Some(MeasuredElsewhere {
@@ -302,6 +323,13 @@ impl Model {
         }
         self.log_line("Stop pressed");
         vec![Effect::RaiseStop]
+    }
+
+    /// A question the technician must answer before anything starts.
+    fn question_pending(&self) -> Option<&'static str> {
+        self.frame_change.is_some().then_some(
+            "first answer whether to keep the sensor frame in use or replace it by the new one",
+        )
     }
 
     fn answer_measured_elsewhere(&mut self, answer: KeepOrDrop) -> Vec<Effect> {
@@ -412,17 +440,12 @@ impl Model {
     }
 
     fn select_manual_pass(&mut self, point: JogPoint, pass: ManualPass) -> Vec<Effect> {
-        self.manual.point = point;
-        self.manual.pass = pass;
-        self.manual.from_edge = self.jog_edges.len();
+        self.manual.select(point, pass, self.jog_edges.len());
         Vec::new()
     }
 
     fn redo_manual_point(&mut self, point: JogPoint) -> Vec<Effect> {
-        self.manual.captured[point.index()] = [None, None];
-        self.manual.point = point;
-        self.manual.pass = ManualPass::Lateral;
-        self.manual.from_edge = self.jog_edges.len();
+        self.manual.redo(point, self.jog_edges.len());
         Vec::new()
     }
 
@@ -520,57 +543,17 @@ impl Model {
         Vec::new()
     }
 
-    /// Takes the jog edges of the current manual pass as its sweep.
+    /// Takes the jog edges of the current manual pass as its sweep (`procedure::jog`
+    /// checks it); with all four points, offers the frame they give.
     fn capture_manual_pass(&mut self) -> Vec<Effect> {
-        let m = &self.manual;
-        let (point, pass) = (m.point, m.pass);
-        let beam = point.beam();
-        let edges: Vec<(bool, Point3<f64>)> = self
-            .jog_edges
-            .get(m.from_edge..)
-            .unwrap_or_default()
-            .iter()
-            .filter(|e| e.beam == beam)
-            .map(|e| (e.became_blocked, Point3::from(e.flange_mm)))
-            .collect();
-        let sweeps = crate::procedure::jog_sweeps(&edges);
-        let direction = |s: &crate::geometry::SweepCapture| s.clear - s.blocked;
-        let capture = match sweeps.as_slice() {
-            [] => {
-                return self.refuse(&format!(
-                    "no whole pass through the {beam} beam for {point} {} yet: jog the pin through the beam until its receiver shows blocked and then clear",
-                    pass.describe()
-                ));
-            }
-            [.., before, last] if direction(before).dot(&direction(last)) < 0.0 => {
-                // There and back: the input latency cancels.
-                crate::geometry::SweepCapture::both_ways(before, last)
-            }
-            [.., last] => *last,
+        let Some(pin) = self.cell.as_ref().map(|c| c.pin) else {
+            return self.refuse("connect to a cell first (screen 1)");
         };
-        let moved = direction(&capture);
-        let vertical_share = moved.z.abs() / moved.norm().max(1e-9);
-        match pass {
-            ManualPass::Lateral if vertical_share > 0.5 => {
-                return self.refuse(&format!(
-                    "the lateral pass of {point} moved the pin up or down; jog it sideways (x or y) across the beam with the pin vertical"
-                ));
-            }
-            ManualPass::Vertical if vertical_share < 0.5 => {
-                return self.refuse(&format!(
-                    "the vertical pass of {point} moved the pin sideways; turn the pin horizontal across the beam and jog it down (z) through the beam"
-                ));
-            }
-            _ => {}
-        }
-        if let Err(e) = capture.midpoint("the pass") {
-            return self.refuse(&format!("{point} {}: {e}", pass.describe()));
-        }
-        let slot = match pass {
-            ManualPass::Lateral => 0,
-            ManualPass::Vertical => 1,
+        let (point, pass) = (self.manual.point, self.manual.pass);
+        let capture = match self.manual.capture(&self.jog_edges, &pin) {
+            Ok(capture) => capture,
+            Err(why) => return self.refuse(&why.to_string()),
         };
-        self.manual.captured[point.index()][slot] = Some(capture);
         self.log_line(format!(
             "{point} {} captured: blocked at ({:.3}, {:.3}, {:.3}), clear at ({:.3}, {:.3}, {:.3}) mm",
             pass.describe(),
@@ -581,37 +564,87 @@ impl Model {
             capture.clear.y,
             capture.clear.z
         ));
-        // On to the next pass that is missing.
-        if let Some((next_point, next_slot)) = JogPoint::ALL
-            .into_iter()
-            .flat_map(|p| [(p, 0), (p, 1)])
-            .find(|&(p, s)| self.manual.passes(p)[s].is_none())
-        {
-            self.manual.point = next_point;
-            self.manual.pass = if next_slot == 0 {
-                ManualPass::Lateral
-            } else {
-                ManualPass::Vertical
-            };
+        let Some(captures) = self.manual.all_captures() else {
+            return Vec::new();
+        };
+        let points = match captures.map(|c| c.beam_point()) {
+            [Ok(a), Ok(b), Ok(c), Ok(d)] => [a, b, c, d],
+            _ => {
+                return self
+                    .refuse("a captured point has no position; redo the points that look wrong");
+            }
+        };
+        // The pin's detection height is not measured by hand: the reference calibration
+        // learns the tool's own from the taught TCF.
+        let commissioned = match Commissioned::from_points(points, [0.0; 2], self.measured_now()) {
+            Ok(commissioned) => commissioned,
+            Err(why) => return self.refuse(&format!("{why}; redo the points that look wrong")),
+        };
+        let result = crate::procedure::CommissioningResult {
+            captures,
+            points: crate::geometry::BeamPoints::from_array(points),
+            frame: commissioned.frame,
+            perpendicularity: commissioned.perpendicularity.clone(),
+            pin_detection_height_mm: commissioned.pin_detection_height_mm,
+        };
+        let record = self.commissioning_record(&result, "captured by hand", None);
+        self.offer_commissioned(commissioned, "captured by hand", record)
+    }
+
+    /// The technician takes the RE-MOUNT verdict upon themselves: the runs may measure in
+    /// the frame; recorded in the history with the figures overridden.
+    fn override_remount(&mut self) -> Vec<Effect> {
+        if let Some(why) = self.run_in_the_way("overriding the perpendicularity verdict") {
+            return self.refuse(&why);
         }
-        self.manual.from_edge = self.jog_edges.len();
-        let points: Option<Vec<Point3<f64>>> = JogPoint::ALL
-            .map(|p| self.manual.point(p))
-            .into_iter()
-            .collect();
-        if let Some(points) = points {
-            // The pin's detection height is not measured by hand: the reference calibration
-            // learns the tool's own from the taught TCF.
-            let measured_for = self.measured_now();
-            match Commissioned::from_points(
-                [points[0], points[1], points[2], points[3]],
-                [0.0; 2],
-                measured_for,
-            ) {
-                Ok(commissioned) => self.set_commissioned(commissioned, "captured by hand"),
-                Err(why) => return self.refuse(&format!("{why}; redo the points that look wrong")),
+        let Some(advice) = self.remount_blocks() else {
+            return self.refuse("there is no RE-MOUNT verdict to override");
+        };
+        self.remount_overridden = true;
+        self.unsaved = true;
+        let line = format!(
+            "the technician overrode the RE-MOUNT verdict ({advice}): runs measure in this sensor frame anyway"
+        );
+        self.log_line(line);
+        vec![Effect::Record(Box::new(self.override_record(&advice)))]
+    }
+
+    /// Keep the frame in use or replace it by the new commissioning; the new one is recorded
+    /// with what was decided.
+    fn answer_frame_change(&mut self, choice: FrameChoice) -> Vec<Effect> {
+        let Some(change) = self.frame_change.take() else {
+            return self.refuse("nothing is waiting for keep or replace");
+        };
+        let mut record = change.record;
+        let describe = |c: &Commissioned| {
+            let o = c.frame.origin();
+            format!(
+                "ε {:.3}°, M ({:.3}, {:.3}, {:.3}) mm",
+                c.perpendicularity.epsilon_deg, o.x, o.y, o.z
+            )
+        };
+        match choice {
+            FrameChoice::KeepInUse => {
+                let kept = self.commissioned.as_ref().map(describe).unwrap_or_default();
+                let line = format!(
+                    "kept the sensor frame in use ({kept}); the new one ({}, {}) is not used",
+                    change.how,
+                    describe(&change.new)
+                );
+                record.entry.note = format!(
+                    "{}; not used: the frame in use ({kept}) was kept",
+                    record.entry.note
+                );
+                self.log_line(line);
+            }
+            FrameChoice::Replace => {
+                let old = self.commissioned.as_ref().map(describe).unwrap_or_default();
+                record.entry.note =
+                    format!("{}; replaced the frame in use ({old})", record.entry.note);
+                self.log_line(format!("replaced the sensor frame in use ({old})"));
+                self.set_commissioned(change.new, change.how);
             }
         }
-        Vec::new()
+        vec![Effect::Record(record)]
     }
 }

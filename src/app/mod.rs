@@ -15,7 +15,7 @@ pub mod sensor_view;
 pub mod session;
 pub mod worker;
 
-use nalgebra::{Isometry3, Point3};
+use nalgebra::Isometry3;
 
 use crate::files::results::CalibrationReport;
 use crate::geometry::{JogPoint, TcfDeviation};
@@ -26,15 +26,16 @@ use crate::robot::Motion;
 use crate::signal::SensorWiring;
 use crate::sim::{GroundTruth, ToolFault};
 
+pub use crate::procedure::jog::{JogEdge, ManualCapture, ManualPass};
 pub use crate::series::{LiveSample, StepProgress};
 pub use crate::ur::setup::{UrConnection, UrSetup};
 pub use crate::workflow::{
-    CellChoice, Commissioned, CommissionedError, Identifiers, InjectedFaults, MeasuredFor,
-    ReferenceTool,
+    CellChoice, Commissioned, CommissionedError, FrameDifference, Identifiers, InjectedFaults,
+    MeasuredFor, ReferenceTool,
 };
 pub use history::{HistoryRow, HistoryScreen, Record};
 pub use outcomes::{ShellEvent, WrittenFile};
-pub use worker::{Command, Event, JogEdge, RobotCommissioning, RobotStatus, Worker, WorkerGone};
+pub use worker::{Command, Event, RobotCommissioning, RobotStatus, Worker, WorkerGone};
 
 /// The screens, in the order the job goes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
@@ -171,30 +172,33 @@ pub struct MeasuredElsewhere {
     pub then: Option<CalibrationKind>,
 }
 
+/// A new sensor frame that differs from the one in use beyond what one sensor commissioned
+/// twice would, waiting for the technician's keep or replace.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FrameChange {
+    pub new: Commissioned,
+    /// How it was measured: "automatic sweep", "captured by hand".
+    pub how: &'static str,
+    pub difference: FrameDifference,
+    /// The new commissioning's history row, recorded with the answer.
+    pub record: Box<Record>,
+}
+
+/// The technician's answer to a new sensor frame that differs from the one in use.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FrameChoice {
+    /// Keep the frame in use (and the reference measured in it); the new one is not used.
+    KeepInUse,
+    /// Use the new frame: the sensor was moved or re-aligned; the reference and the results
+    /// measured in the old one are dropped.
+    Replace,
+}
+
 /// A saved trace opened for troubleshooting: where it came from and its samples.
 #[derive(Debug, Clone, PartialEq)]
 pub struct OpenedTrace {
     pub source: String,
     pub samples: Vec<LiveSample>,
-}
-
-/// The two sweeps that locate a point (docs/method.md section 1).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum ManualPass {
-    /// Pin vertical, jogged sideways across the beam: the point's x and y.
-    #[default]
-    Lateral,
-    /// Pin horizontal across the beam, jogged down (or up) through it: the point's z.
-    Vertical,
-}
-
-impl ManualPass {
-    pub fn describe(self) -> &'static str {
-        match self {
-            ManualPass::Lateral => "lateral pass (pin vertical, sideways across the beam)",
-            ManualPass::Vertical => "vertical pass (pin horizontal, down through the beam)",
-        }
-    }
 }
 
 /// Where the technician turns the pin for a manual pass.
@@ -215,50 +219,6 @@ impl PinAttitude {
             PinAttitude::AlongX => [1.0, 0.0, 0.0],
             PinAttitude::AlongY => [0.0, 1.0, 0.0],
         }
-    }
-}
-
-/// Manual commissioning: the passes captured by jogging, per point A, B, C, D.
-#[derive(Debug, Clone, PartialEq)]
-pub struct ManualCapture {
-    /// The point and the pass being captured now.
-    pub point: JogPoint,
-    pub pass: ManualPass,
-    /// The jog edges from this index on belong to the pass being captured.
-    pub from_edge: usize,
-    /// Per point, A to D: the lateral and the vertical sweep.
-    pub captured: [[Option<crate::geometry::SweepCapture>; 2]; 4],
-}
-
-impl Default for ManualCapture {
-    fn default() -> Self {
-        ManualCapture {
-            point: JogPoint::A,
-            pass: ManualPass::default(),
-            from_edge: 0,
-            captured: Default::default(),
-        }
-    }
-}
-
-impl ManualCapture {
-    /// The lateral and the vertical sweep of a point, as far as captured.
-    pub fn passes(&self, point: JogPoint) -> &[Option<crate::geometry::SweepCapture>; 2] {
-        &self.captured[point.index()]
-    }
-
-    /// The point's captures once both passes exist.
-    pub fn captures(&self, point: JogPoint) -> Option<crate::geometry::BeamPointCaptures> {
-        let [lateral, vertical] = self.passes(point);
-        Some(crate::geometry::BeamPointCaptures {
-            lateral: (*lateral)?,
-            vertical: (*vertical)?,
-        })
-    }
-
-    /// The point in the base frame once both passes exist (the automatic sweep's formula).
-    pub fn point(&self, point: JogPoint) -> Option<Point3<f64>> {
-        self.captures(point)?.beam_point().ok()
     }
 }
 
@@ -383,6 +343,10 @@ pub enum Intent {
     /// The answer to "the sensor frame or the reference was measured for another cell,
     /// sensor or tool".
     AnswerMeasuredElsewhere(KeepOrDrop),
+    /// The answer to "the new sensor frame differs from the one in use".
+    AnswerFrameChange(FrameChoice),
+    /// Run on a sensor frame whose perpendicularity check said RE-MOUNT (recorded).
+    OverrideRemount,
     SetTraining(bool),
     SetObliqueCorrection(bool),
     DismissError,
@@ -406,12 +370,18 @@ pub enum Intent {
 }
 
 /// Why a calibration cannot be planned yet, with the screen that fixes it.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum PlanError {
     #[error("connect to a cell first (screen 1)")]
     NotConnected,
     #[error("commission the sensor first (screen 2)")]
     NotCommissioned,
+    /// The perpendicularity check said RE-MOUNT (its advice): the frame is not fit to measure
+    /// in.
+    #[error(
+        "the sensor failed the perpendicularity check (RE-MOUNT): {0}. Runs that measure in its frame wait until the sensor is commissioned again (screen 2), or until you override the verdict on screen 3 (recorded in the history)"
+    )]
+    Remount(String),
     #[error("calibrate the reference tool first (screen 4)")]
     NoReference,
 }
@@ -498,6 +468,10 @@ pub struct Model {
     pub connected_with: Option<CellChoice>,
     /// Waiting for keep-or-drop: the frame or reference belongs to another cell, sensor or tool.
     pub measured_elsewhere: Option<MeasuredElsewhere>,
+    /// Waiting for keep-or-replace: a new commissioning differs from the frame in use.
+    pub frame_change: Option<FrameChange>,
+    /// The technician overrode the commissioned frame's RE-MOUNT verdict: runs may use it.
+    pub remount_overridden: bool,
     /// Manual commissioning: the captured passes of A, B, C, D.
     pub manual: ManualCapture,
     pub history: HistoryScreen,
@@ -544,21 +518,72 @@ impl Model {
             tool_change: None,
             connected_with: None,
             measured_elsewhere: None,
+            frame_change: None,
+            remount_overridden: false,
             manual: ManualCapture::default(),
             history: HistoryScreen::default(),
         }
     }
 
-    /// A new sensor frame; it invalidates the reference and the results measured in the old
-    /// one.
-    fn set_commissioned(&mut self, commissioned: Commissioned, how: &str) {
+    /// A new commissioning, with its history row (recorded now, or with the answer when it
+    /// asks). Without a frame of this sensor in use it becomes the frame; one that agrees with
+    /// the frame in use within their uncertainty replaces it and keeps the reference measured
+    /// in it; one that differs more asks keep or replace first.
+    fn offer_commissioned(
+        &mut self,
+        new: Commissioned,
+        how: &'static str,
+        record: Record,
+    ) -> Vec<Effect> {
+        let now = self.measured_now();
+        let in_use = self
+            .commissioned
+            .as_ref()
+            .filter(|old| old.measured_for.sensor_changes(&now).is_empty());
+        let Some(old) = in_use else {
+            self.set_commissioned(new, how);
+            return vec![Effect::Record(Box::new(record))];
+        };
+        let difference = new.difference_from(old);
+        if difference.beyond_uncertainty() {
+            self.log_line(format!(
+                "the new sensor frame ({how}) differs from the one in use: {}; asking whether to replace it",
+                difference.describe()
+            ));
+            self.frame_change = Some(FrameChange {
+                new,
+                how,
+                difference,
+                record: Box::new(record),
+            });
+            return Vec::new();
+        }
+        self.log_line(format!(
+            "the new sensor frame ({how}) agrees with the one in use: {}; the reference measured in it stays",
+            difference.describe()
+        ));
+        self.log_commissioned(&new, how);
+        self.commissioned = Some(new);
+        self.remount_overridden = false;
+        self.unsaved = true;
+        vec![Effect::Record(Box::new(record))]
+    }
+
+    fn log_commissioned(&mut self, commissioned: &Commissioned, how: &str) {
         self.log_line(format!(
             "commissioned ({how}): ε = {:.3}°, skew {:.3} mm, {}",
             commissioned.perpendicularity.epsilon_deg,
             commissioned.perpendicularity.skew_mm,
             commissioned.perpendicularity.advice
         ));
+    }
+
+    /// A new sensor frame; it invalidates the reference and the results measured in the old
+    /// one.
+    fn set_commissioned(&mut self, commissioned: Commissioned, how: &str) {
+        self.log_commissioned(&commissioned, how);
         self.commissioned = Some(commissioned);
+        self.remount_overridden = false;
         self.reference = None;
         self.last = None;
         self.opened_result = None;
@@ -664,6 +689,39 @@ impl Model {
         !matches!(self.run, RunState::Idle)
     }
 
+    /// Why `what` (opening a session, renaming, loading stations: anything that replaces what
+    /// the run in progress belongs to) must wait for the run; `None` when nothing runs.
+    pub fn run_in_the_way(&self, what: &str) -> Option<String> {
+        let doing = match &self.run {
+            RunState::Idle => return None,
+            RunState::Connecting => "the connection to the cell is being made".to_string(),
+            RunState::Running { kind, .. } => {
+                format!("the {} is running and the robot moves", kind.describe())
+            }
+        };
+        Some(format!(
+            "not now: {doing}; {what} would replace the cell, names, sensor frame or reference it belongs to. Wait for it to end, or press STOP, then try again"
+        ))
+    }
+
+    /// The RE-MOUNT verdict's advice while it stands (not overridden): the runs that measure
+    /// in the sensor frame wait for a new commissioning.
+    pub fn remount_blocks(&self) -> Option<String> {
+        let c = self.commissioned.as_ref()?;
+        (c.perpendicularity.verdict == crate::geometry::PerpendicularityVerdict::Remount
+            && !self.remount_overridden)
+            .then(|| c.perpendicularity.advice.clone())
+    }
+
+    /// Whether the sensor frame in use failed the perpendicularity check and the technician
+    /// overrode it.
+    pub fn on_overridden_frame(&self) -> bool {
+        self.remount_overridden
+            && self.commissioned.as_ref().is_some_and(|c| {
+                c.perpendicularity.verdict == crate::geometry::PerpendicularityVerdict::Remount
+            })
+    }
+
     /// What the technician should do next, in one sentence.
     pub fn next_step(&self) -> &'static str {
         if self.is_running() {
@@ -672,6 +730,8 @@ impl Model {
             "Choose the cell and press Connect."
         } else if self.commissioned.is_none() {
             "Mount the pin and commission the sensor (points A to D)."
+        } else if self.remount_blocks().is_some() {
+            "Re-mount the sensor as screen 3 says, then commission it again (screen 2)."
         } else if self.reference.is_none() {
             "Check the perpendicularity, then mount the good tool and calibrate the reference."
         } else if self.last.is_none() {
@@ -685,7 +745,11 @@ impl Model {
     pub fn screen_done(&self, screen: Screen) -> bool {
         match screen {
             Screen::Cell => self.cell.is_some(),
-            Screen::Commissioning | Screen::Perpendicularity => self.commissioned.is_some(),
+            Screen::Commissioning => self.commissioned.is_some(),
+            // A RE-MOUNT verdict is not done: the sensor must be re-aligned first.
+            Screen::Perpendicularity => {
+                self.commissioned.is_some() && self.remount_blocks().is_none()
+            }
             Screen::Reference => self.reference.is_some(),
             Screen::Calibrate => self.last.is_some(),
             Screen::Troubleshoot | Screen::History => false,
@@ -747,6 +811,9 @@ impl Model {
             .commissioned
             .as_ref()
             .ok_or(PlanError::NotCommissioned)?;
+        if let Some(advice) = self.remount_blocks() {
+            return Err(PlanError::Remount(advice));
+        }
         let mut settings = self.settings;
         settings.oblique_correction = self.oblique_correction;
         match kind {
@@ -819,12 +886,26 @@ impl Model {
     /// recorded in the history.
     #[must_use = "the effects are what the shell must carry out"]
     pub fn on_event(&mut self, event: Event) -> Vec<Effect> {
-        let effects = self.record_effects(&event);
-        self.take_in(event);
+        let mut effects = self.record_effects(&event);
+        effects.extend(self.take_in(event));
         effects
     }
 
-    fn take_in(&mut self, event: Event) {
+    /// The automatic sweep's commissioning, offered as the new frame.
+    fn commissioned_by_sweep(
+        &mut self,
+        result: &crate::procedure::CommissioningResult,
+    ) -> Vec<Effect> {
+        self.run = RunState::Idle;
+        // The virtual cell's technician puts the tool back; on a robot the pin stays until
+        // the reference's tool-change prompt.
+        self.pin_on_flange = self.on_robot();
+        let record = self.commissioning_record(result, "automatic sweep", self.last_trace.clone());
+        let commissioned = Commissioned::from_result(result, self.measured_now());
+        self.offer_commissioned(commissioned, "automatic sweep", record)
+    }
+
+    fn take_in(&mut self, event: Event) -> Vec<Effect> {
         match event {
             Event::Connected(info) => {
                 self.log_line(format!("connected: {}", info.description));
@@ -877,17 +958,7 @@ impl Model {
                 self.live.samples.extend(samples);
             }
             Event::Progress(steps) => self.live.steps = steps,
-            Event::Commissioned(result) => {
-                self.run = RunState::Idle;
-                // The virtual cell's technician puts the tool back; on a robot the pin stays
-                // until the reference's tool-change prompt.
-                self.pin_on_flange = self.on_robot();
-                let measured_for = self.measured_now();
-                self.set_commissioned(
-                    Commissioned::from_result(&result, measured_for),
-                    "automatic sweep",
-                );
-            }
+            Event::Commissioned(result) => return self.commissioned_by_sweep(&result),
             Event::Calibrated { result, truth } => {
                 self.run = RunState::Idle;
                 let report = CalibrationReport::new(&result);
@@ -963,9 +1034,9 @@ impl Model {
                         } else {
                             "clear again"
                         },
-                        edge.flange_mm[0],
-                        edge.flange_mm[1],
-                        edge.flange_mm[2]
+                        edge.flange.x,
+                        edge.flange.y,
+                        edge.flange.z
                     ));
                 }
                 self.jog_edges.extend(edges);
@@ -973,5 +1044,6 @@ impl Model {
             Event::Trace(trace) => self.last_trace = Some(trace),
             Event::Log(line) => self.log_line(line),
         }
+        Vec::new()
     }
 }

@@ -115,6 +115,17 @@ impl Model {
                 Err(e) => self.error = Some(format!("the autosaved session was not restored: {e}")),
             },
             ShellEvent::SessionRead {
+                file: _,
+                source,
+                autosave: false,
+            } if self.is_running() => {
+                // The dialog was answered after a run started: the run keeps its session.
+                if let Some(why) = self.run_in_the_way("opening a session") {
+                    let why = format!("the session {source} was not opened: {why}");
+                    self.refuse(&why);
+                }
+            }
+            ShellEvent::SessionRead {
                 file,
                 source,
                 autosave: false,
@@ -160,6 +171,12 @@ impl Model {
             }
             ShellEvent::TraceNotAnalysed(why) => {
                 self.error = Some(format!("the trace cannot be analysed: {why}"));
+            }
+            ShellEvent::StationsRead { source, .. } if self.is_running() => {
+                if let Some(why) = self.run_in_the_way("loading the jog stations") {
+                    let why = format!("the jog stations of {source} were not loaded: {why}");
+                    self.refuse(&why);
+                }
             }
             ShellEvent::StationsRead { source, stations } => self.stations_read(&source, *stations),
             ShellEvent::Recorded { kind, tool } => {

@@ -19,6 +19,7 @@ impl SessionFile {
                 points_mm: c.points.map(|p| [p.x, p.y, p.z]),
                 pin_detection_height_mm: c.pin_detection_height_mm,
                 measured_for: Some(c.measured_for.clone()),
+                remount_overridden: model.remount_overridden,
             }),
             reference: model.reference.as_ref().map(|r| StoredReference {
                 flange_from_tool: FrameMm::new(&r.flange_from_tool),
@@ -58,6 +59,10 @@ impl SessionFile {
         model.identifiers = self.identifiers.clone();
         model.faults = self.faults;
         model.commissioned = commissioned;
+        model.remount_overridden = self
+            .commissioning
+            .as_ref()
+            .is_some_and(|c| c.remount_overridden);
         model.reference = reference;
         model.current_tcf = self.current_tcf.as_ref().map(FrameMm::pose);
         model.calibration_kind = self.calibration_kind;
@@ -65,8 +70,11 @@ impl SessionFile {
         model.settings = self.settings;
         model.last = None;
         model.opened_result = self.last_result.clone();
-        // A keep-or-drop question was about what the model held before.
+        // A keep-or-drop, keep-or-replace or tool-change question was about what the model
+        // held before.
         model.measured_elsewhere = None;
+        model.frame_change = None;
+        model.tool_change = None;
         model.unsaved = false;
         Ok(())
     }

@@ -11,14 +11,14 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{self, Receiver, RecvTimeoutError, Sender};
 use std::time::{Duration, Instant};
 
-use nalgebra::Isometry3;
+use nalgebra::{Isometry3, Unit, Vector3};
 
 use super::{CellChoice, CellInfo, InjectedFaults, RobotInfo, RunKind, UrConnection};
 use crate::files::results::CalibrationReport;
 use crate::files::trace::{ProcedureTrace, TraceFile};
 use crate::geometry::Beam;
 use crate::procedure::Recording;
-use crate::procedure::jog::{JogMove, jog_motion};
+use crate::procedure::jog::{JogEdge, JogMove, jog_motion};
 use crate::procedure::sensor_body::{HousingGuard, SensorBody};
 use crate::procedure::{
     CalibrationPlan, CalibrationResult, CommissioningPlan, CommissioningResult,
@@ -98,14 +98,6 @@ impl RobotStatus {
             rate_hz,
         }
     }
-}
-
-/// A beam edge seen while jogging: where the flange was when the beam changed.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct JogEdge {
-    pub beam: Beam,
-    pub became_blocked: bool,
-    pub flange_mm: [f64; 3],
 }
 
 /// What the worker reports.
@@ -676,6 +668,12 @@ impl WorkerThread {
         let id = link
             .send(jog_motion(&last.base_from_flange, motion))
             .map_err(|e| e.to_string())?;
+        // The way a step moves the flange, for telling a pass through a beam from one that
+        // went in and came back out (a turn moves no pass).
+        let moving = match motion {
+            JogMove::By(delta) => Unit::try_new(delta, 1e-9),
+            JogMove::PinAlong(_) => None,
+        };
         let mut previous = blocked(wiring, &last);
         let mut previous_at = last.base_from_flange.translation.vector;
         let mut stop_sent = false;
@@ -704,7 +702,11 @@ impl WorkerThread {
                         edges.push(JogEdge {
                             beam,
                             became_blocked: now[i],
-                            flange_mm: [edge_at.x, edge_at.y, edge_at.z],
+                            flange: edge_at.into(),
+                            moving,
+                            pin: Unit::new_normalize(
+                                sample.base_from_flange.rotation * Vector3::z(),
+                            ),
                         });
                     }
                 }

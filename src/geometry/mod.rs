@@ -8,6 +8,7 @@ mod beam_point;
 mod circle;
 mod deviation;
 mod error;
+mod frame_uncertainty;
 mod oblique;
 mod orientation;
 mod pose_fit;
@@ -24,6 +25,7 @@ pub use circle::{
 };
 pub use deviation::{TcfDeviation, repeatability_mm};
 pub use error::{BeamSide, GeometryError};
+pub use frame_uncertainty::{FrameSigma, frame_sigma};
 pub use oblique::{
     BeamDistances, PerpendicularityCheck, PerpendicularityTolerance, PerpendicularityVerdict,
     PlanePoint, check_perpendicularity, delta_e_mm, worst_delta_e_mm,

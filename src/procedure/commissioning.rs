@@ -778,29 +778,6 @@ pub fn pin_pointing(
     crate::geometry::least_turn(&pin, &Unit::new_normalize(*direction)) * rotation
 }
 
-/// The sweeps in a series of beam edges seen while jogging (flange positions, base frame,
-/// oldest first): each pass from a blocked edge to the clear edge after it. A chattering
-/// receiver gives passes shorter than the pin, which [`SweepCapture::midpoint`] refuses.
-pub fn jog_sweeps(edges: &[(bool, Point3<f64>)]) -> Vec<SweepCapture> {
-    let mut out = Vec::new();
-    let mut blocked: Option<Point3<f64>> = None;
-    for &(became_blocked, at) in edges {
-        match (became_blocked, blocked) {
-            (true, None) => blocked = Some(at),
-            (false, Some(start)) => {
-                out.push(SweepCapture {
-                    blocked: start,
-                    clear: at,
-                });
-                blocked = None;
-            }
-            // A clear edge without a blocked one before it: the series began mid-pass.
-            _ => {}
-        }
-    }
-    out
-}
-
 /// Captures a sweep while the technician jogs across a beam: the flange position at the
 /// first blocked edge and at the following clear edge of one beam.
 #[derive(Debug, Clone)]

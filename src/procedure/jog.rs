@@ -1,6 +1,14 @@
 //! Manual jog moves, as the robot will run them: a step of the flange along a base axis, or
-//! a turn of the pin about the flange; and whether a turn's swept pin clears the sensor's
-//! housing, with how far to lift it first when not.
+//! a turn of the pin about the flange; whether a turn's swept pin clears the sensor's
+//! housing, with how far to lift it first when not; and the manual capture of A to D from
+//! the beam edges the jog sees (`capture`).
+
+pub mod capture;
+
+pub use capture::{
+    JogEdge, ManualCapture, ManualPass, PIN_ATTITUDE_SHIFT_MM, PassRefusal, max_pin_tilt_rad,
+    pass_capture,
+};
 
 use nalgebra::{Isometry3, Vector3};
 

@@ -18,13 +18,14 @@ mod runner;
 pub mod sensor_body;
 pub mod stations_check;
 
+pub use calibration::analysis::POSE_NOISE_FLOOR_MM;
 pub use calibration::{
     CalibrationKind, CalibrationPlan, CalibrationResult, CalibrationSettings, CircleSummary,
     EstimateSummary, Estimator, ToolGuess, preview_circles, role_name,
 };
 pub use commissioning::{
     CommissioningPlan, CommissioningResult, CommissioningSettings, EdgeCapture, JogStation,
-    PinGeometry, jog_sweeps, pin_pointing,
+    PinGeometry, pin_pointing,
 };
 pub use drive::{drive, run_plan};
 pub use guard::{GUARD_MAX_ACCEL_MM_S2, GuardRefusal, MotionGuard};

@@ -47,6 +47,9 @@ pub struct StoredCommissioning {
     /// session's own names and cell).
     #[serde(default)]
     pub measured_for: Option<MeasuredFor>,
+    /// The technician overrode its RE-MOUNT verdict (written only when so).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub remount_overridden: bool,
 }
 
 /// The reference tool as stored.

@@ -248,7 +248,7 @@ fn jog_panel(
                 });
                 ui.label(format!(
                     "{:.3}, {:.3}, {:.3}",
-                    edge.flange_mm[0], edge.flange_mm[1], edge.flange_mm[2]
+                    edge.flange.x, edge.flange.y, edge.flange.z
                 ));
                 ui.end_row();
             }

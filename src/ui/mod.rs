@@ -8,6 +8,7 @@
 mod calibrate;
 mod cell;
 mod commissioning;
+mod frame_change;
 pub mod history;
 mod native;
 mod perpendicularity;
@@ -607,6 +608,7 @@ impl TcfcalApp {
                 });
             });
         }
+        frame_change::dialog(&ctx, &self.model, &mut intents);
         self.typed_open_dialog(&ctx);
         if self.confirm_open {
             let mut answer = None;
@@ -958,7 +960,14 @@ fn top_bar(ui: &mut Ui, model: &Model, intents: &mut Vec<Intent>) -> egui::Pos2 
                 if ui.button("Save session...").clicked() {
                     intents.push(Intent::SaveSession);
                 }
-                if ui.button("Open session...").clicked() {
+                // Opening a session during a run would replace what the run belongs to.
+                if ui
+                    .add_enabled(!model.is_running(), egui::Button::new("Open session..."))
+                    .on_disabled_hover_text(
+                        "Wait for the run to end (or press STOP), then open a session",
+                    )
+                    .clicked()
+                {
                     intents.push(Intent::OpenSession);
                 }
                 if ui.button("Commissioning report (PDF)...").clicked() {

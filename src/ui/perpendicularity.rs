@@ -156,7 +156,74 @@ pub fn view(ui: &mut Ui, model: &Model, intents: &mut Vec<Intent>) {
             );
         },
     );
-    if ui.button("Next: the reference tool").clicked() {
+    if p.verdict == PerpendicularityVerdict::Remount {
+        remount_actions(ui, model, intents);
+    } else if ui.button("Next: the reference tool").clicked() {
         intents.push(Intent::Navigate(Screen::Reference));
+    }
+}
+
+/// After a RE-MOUNT verdict: back to commissioning, or the explicit override (asked again in
+/// a dialog, recorded in the history).
+fn remount_actions(ui: &mut Ui, model: &Model, intents: &mut Vec<Intent>) {
+    if model.on_overridden_frame() {
+        ui.label(
+            RichText::new(
+                "Overridden: the runs measure in this frame although it failed the check (recorded in the history). Re-mount the sensor and commission it again as soon as you can.",
+            )
+            .color(Color32::from_rgb(210, 50, 40))
+            .strong(),
+        );
+        return;
+    }
+    ui.label(
+        RichText::new(
+            "The reference and the calibrations wait until the sensor is re-mounted and commissioned again.",
+        )
+        .strong(),
+    );
+    let asking = egui::Id::unique("confirm_remount_override");
+    ui.horizontal(|ui| {
+        if ui.button("Back to commissioning (screen 2)").clicked() {
+            intents.push(Intent::Navigate(Screen::Commissioning));
+        }
+        if ui
+            .add_enabled(
+                !model.is_running(),
+                egui::Button::new("Override the verdict..."),
+            )
+            .on_hover_text("Run on this frame anyway; asks again and is recorded in the history")
+            .clicked()
+        {
+            ui.data_mut(|d| d.insert_temp(asking, true));
+        }
+    });
+    if !ui.data(|d| d.get_temp::<bool>(asking).unwrap_or(false)) {
+        return;
+    }
+    let mut answer = None;
+    egui::Modal::new(egui::Id::unique("remount_override_dialog")).show(ui.ctx(), |ui| {
+        ui.set_max_width(520.0);
+        ui.heading("Run on a sensor that failed the check?");
+        if let Some(advice) = model.remount_blocks() {
+            ui.label(format!("The perpendicularity check says: {advice}."));
+        }
+        ui.label(
+            "Calibrations measured in this frame can be wrong by more than the tolerance. The override is recorded in the history with the verdict it overrides, and every run after it says so.",
+        );
+        ui.horizontal(|ui| {
+            if ui.button("Override and allow the runs").clicked() {
+                answer = Some(true);
+            }
+            if ui.button("Cancel").clicked() {
+                answer = Some(false);
+            }
+        });
+    });
+    if let Some(overridden) = answer {
+        ui.data_mut(|d| d.remove::<bool>(asking));
+        if overridden {
+            intents.push(Intent::OverrideRemount);
+        }
     }
 }

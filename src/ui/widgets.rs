@@ -101,8 +101,15 @@ pub(super) fn identifiers(ui: &mut Ui, model: &Model, intents: &mut Vec<Intent>)
                 ("Tool name", &mut ids.tool, "e.g. glue nozzle G2"),
             ] {
                 let label = ui.label(label);
-                ui.add(egui::TextEdit::singleline(value).hint_text(hint))
-                    .labelled_by(label.id);
+                // A run is recorded under the names it started with.
+                ui.add_enabled(
+                    !model.is_running(),
+                    egui::TextEdit::singleline(value).hint_text(hint),
+                )
+                .on_disabled_hover_text(
+                    "The run in progress is recorded under these names: rename after it",
+                )
+                .labelled_by(label.id);
                 ui.end_row();
             }
         });

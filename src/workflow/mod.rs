@@ -15,7 +15,7 @@ pub mod trace_analysis;
 pub mod virtual_cell;
 
 pub use cell::{CellChoice, InjectedFaults};
-pub use commissioned::{Commissioned, CommissionedError};
+pub use commissioned::{Commissioned, CommissionedError, FrameDifference, POINT_SIGMA_MM};
 pub use identifiers::Identifiers;
 pub use measured_for::MeasuredFor;
 pub use reference::ReferenceTool;

@@ -12,6 +12,8 @@ use tcfcal::app::*;
 use tcfcal::procedure::CalibrationKind;
 use tcfcal::sim::ToolFault;
 
+mod misleads;
+
 fn fast_cell() -> CellChoice {
     CellChoice::Virtual {
         scenario: "ideal".into(),
@@ -1329,8 +1331,22 @@ fn manual_commissioning_gives_the_frame_of_the_automatic_sweep() {
         jog_to(&mut model, &worker, above);
         jog_by(&mut model, &worker, [0.0, 0.0, -2.0 * AROUND_MM]);
         jog_by(&mut model, &worker, [0.0, 0.0, 2.0 * AROUND_MM]);
-        assert!(model.on_intent(Intent::CaptureManualPass).is_empty());
+        let effects = model.on_intent(Intent::CaptureManualPass);
         assert!(model.error.is_none(), "{:?}", model.error);
+        if point == 3 {
+            // The commissioning by hand is recorded like the automatic sweep's (issue 21).
+            let [Effect::Record(record)] = effects.as_slice() else {
+                panic!("the manual commissioning is not recorded: {effects:?}");
+            };
+            assert_eq!(record.entry.kind, tcfcal::history::EntryKind::Commissioning);
+            assert!(
+                record.entry.note.starts_with("captured by hand"),
+                "{}",
+                record.entry.note
+            );
+        } else {
+            assert!(effects.is_empty(), "{effects:?}");
+        }
         // The captured point lies on the true beam line.
         let p = model
             .manual
@@ -1371,6 +1387,9 @@ fn manual_commissioning_gives_the_frame_of_the_automatic_sweep() {
         Intent::StartCommissioning,
         Duration::from_secs(120),
     );
+    // One sensor commissioned twice: the frames agree within their uncertainty, so the new
+    // one is taken without a question.
+    assert!(model.frame_change.is_none(), "{:?}", model.frame_change);
     let automatic = model.commissioned.clone().expect("the automatic frame");
     let between = (automatic.frame.origin() - manual.frame.origin()).norm();
     let epsilon_between = (automatic.frame.epsilon_rad - manual.frame.epsilon_rad)

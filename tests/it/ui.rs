@@ -11,6 +11,7 @@ use egui_kittest::kittest::{NodeT, Queryable};
 use tcfcal::app::{CellChoice, Intent, Screen};
 use tcfcal::ui::{DEFAULT_SIZE, Dialogs, StartOptions, TcfcalApp};
 
+mod misleads;
 mod plots;
 
 fn temp_dir(name: &str) -> PathBuf {
