@@ -85,12 +85,18 @@ impl Model {
         let entry = match event {
             // Recorded with the frame it offers (`Model::offer_commissioned`).
             Event::Commissioned(_) => return Vec::new(),
-            Event::Calibrated { result, .. } => Entry::calibration(
-                result,
-                (self.settings.tolerance_mm, self.settings.tolerance_deg),
-                &self.identifiers,
-                0,
-            ),
+            Event::Calibrated { result, .. } => {
+                let mut entry = Entry::calibration(
+                    result,
+                    (self.settings.tolerance_mm, self.settings.tolerance_deg),
+                    &self.identifiers,
+                    0,
+                );
+                if result.kind != crate::procedure::CalibrationKind::Reference {
+                    entry.note = join_note(&entry.note, &self.verdict_note());
+                }
+                entry
+            }
             // A run that failed is kept with why (a failing check matters to maintenance);
             // one the operator stopped is not a result of the tool and is not, nor a refusal
             // before anything moved (its trace, just received, carries the same error).
@@ -127,6 +133,25 @@ impl Model {
             entry,
             trace: self.last_trace.clone(),
         }))]
+    }
+
+    /// What a verdict recorded now was judged against, and, loudly, an accepted TCF the
+    /// robot does not use.
+    pub(super) fn verdict_note(&self) -> String {
+        let judged = self
+            .robot_tcf()
+            .map(|t| format!("judged against {}", t.describe()))
+            .unwrap_or_default();
+        match self.accepted_not_applied() {
+            Some(accepted) => join_note(
+                &judged,
+                &format!(
+                    "NOT APPLIED: the accepted TCF {} is not on the robot",
+                    crate::ur::pendant::format_pose(&accepted)
+                ),
+            ),
+            None => judged,
+        }
     }
 
     /// The history row of a commissioning measured `how` (the shell stamps the time).

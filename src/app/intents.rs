@@ -72,6 +72,15 @@ impl Model {
                 self.faults.dirty_lens = dirty;
                 vec![Effect::Worker(Command::SetFaults(self.faults))]
             }
+            Intent::PullCable => {
+                if self.cell.is_none() || self.on_robot() {
+                    return self.refuse(
+                        "the cable is pulled on the virtual cell only (a robot's by hand): connect to the virtual cell first",
+                    );
+                }
+                self.log_line("training: the cable is pulled");
+                vec![Effect::PullCable]
+            }
             Intent::SetBeamTurn(deg) => {
                 self.faults.y_beam_turned_deg = deg;
                 vec![Effect::Worker(Command::SetFaults(self.faults))]
@@ -497,10 +506,17 @@ impl Model {
             return self.refuse("there is no result to accept");
         };
         last.accepted = true;
-        self.current_tcf = Some(last.result.flange_from_tool);
-        self.unsaved = true;
+        let tcf = last.result.flange_from_tool;
         let line = format!("accepted new TCF {}", last.report.tcf.urscript);
+        self.accepted_tcf = Some(tcf);
+        self.unsaved = true;
         self.log_line(line);
+        if let Some(robot) = self.robot_tcf().filter(|r| !super::same_tcf(&r.pose, &tcf)) {
+            self.log_line(format!(
+                "the robot's program still uses {}: press Apply to robot to publish the accepted TCF, or set it on the pendant",
+                robot.describe()
+            ));
+        }
         Vec::new()
     }
 
@@ -511,14 +527,17 @@ impl Model {
         let Some(last) = &self.last else {
             return self.refuse("there is no result to apply");
         };
-        if !self.on_robot() {
-            return self.refuse(
-                "the virtual cell has no robot program to apply to; press Accept to use the result as its TCF",
-            );
+        if self.cell.is_none() {
+            return self
+                .refuse("connect to the robot first (screen 1): the TCF goes to its program");
         }
         let tcf = last.result.flange_from_tool;
         let effects = self.accept_result();
-        self.log_line("publishing the accepted TCF to the robot");
+        self.log_line(if self.on_robot() {
+            "publishing the accepted TCF to the robot's TCF registers"
+        } else {
+            "applying the accepted TCF to the virtual cell"
+        });
         effects
             .into_iter()
             .chain([Effect::Worker(Command::PublishTcf(tcf))])

@@ -222,6 +222,55 @@ impl PinAttitude {
     }
 }
 
+/// A TCF published to the robot's program (Apply), as the robot reported it back.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Publication {
+    pub tcf: Isometry3<f64>,
+    /// The publication number (`IN_TCF_SEQ` on a UR robot).
+    pub sequence: i32,
+    /// Whether `tcf` is what the controller reported back from its registers (else what was
+    /// written: the controller does not report its input registers).
+    pub read_back: bool,
+    /// The cell it went to ([`Model::site`]).
+    pub site: String,
+}
+
+/// Where the TCF the robot's program uses comes from, as far as tcfcal knows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TcfSource {
+    /// The taught TCF tcfcal was given (screen 1; the virtual cell's own).
+    Taught,
+    /// The last TCF tcfcal published (Apply).
+    Published { sequence: i32 },
+}
+
+/// The TCF the robot's program uses, as far as tcfcal knows: what every verdict judges
+/// against. While tcfcal's own script runs, the robot reports tcfcal's TCP, not the
+/// program's; so this is the taught TCF, or the last one published (Apply) and read back.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RobotTcf {
+    pub pose: Isometry3<f64>,
+    pub source: TcfSource,
+}
+
+impl RobotTcf {
+    /// "the taught TCF" / "publication 3 (read back from the robot's registers)".
+    pub fn describe(&self) -> String {
+        match self.source {
+            TcfSource::Taught => "the taught TCF".to_string(),
+            TcfSource::Published { sequence } => {
+                format!("the TCF published to it (publication {sequence})")
+            }
+        }
+    }
+}
+
+/// Whether two TCFs are the same to the registers' resolution (1 µm, 1 µrad).
+pub fn same_tcf(a: &Isometry3<f64>, b: &Isometry3<f64>) -> bool {
+    let d = TcfDeviation::between(a, b);
+    d.position_mm <= 0.002 && d.axis_deg <= 1e-4
+}
+
 /// A finished calibration or check, with the truth beside it on the virtual cell.
 #[derive(Debug, Clone)]
 pub struct Finished {
@@ -231,6 +280,9 @@ pub struct Finished {
     pub truth: Option<Isometry3<f64>>,
     /// Whether the technician accepted it as the robot's new TCF.
     pub accepted: bool,
+    /// The robot's TCF its verdict judged against (`None`: measured before connecting, as
+    /// never happens, or a result of an older build).
+    pub judged_against: Option<RobotTcf>,
 }
 
 impl Finished {
@@ -328,6 +380,8 @@ pub enum Intent {
     TurnPin(PinAttitude),
     /// Turn the virtual cell's Y beam in the beam plane by this many degrees.
     SetBeamTurn(f64),
+    /// Training: pull the virtual cell's cable; the link is lost at its next use.
+    PullCable,
     StartCalibration,
     Stop,
     AcceptResult,
@@ -394,6 +448,8 @@ pub enum Effect {
     Worker(Command),
     /// Raise the Stop flag the running procedure watches.
     RaiseStop,
+    /// Training: cut the virtual cell's link, as a pulled cable would.
+    PullCable,
     /// Ask where to save the session, then save it.
     SaveSessionDialog,
     /// Ask which session to open, then open it.
@@ -426,8 +482,11 @@ pub struct Model {
     pub faults: InjectedFaults,
     pub commissioned: Option<Commissioned>,
     pub reference: Option<ReferenceTool>,
-    /// The TCF the robot uses now.
-    pub current_tcf: Option<Isometry3<f64>>,
+    /// The TCF the technician accepted last (Accept, or Apply). The robot's program uses it
+    /// only once it is published ([`Model::robot_tcf`]).
+    pub accepted_tcf: Option<Isometry3<f64>>,
+    /// The last TCF published to the robot's program (Apply), as reported back.
+    pub published: Option<Publication>,
     pub calibration_kind: CalibrationKind,
     pub settings: CalibrationSettings,
     pub oblique_correction: bool,
@@ -493,7 +552,8 @@ impl Model {
             faults: InjectedFaults::default(),
             commissioned: None,
             reference: None,
-            current_tcf: None,
+            accepted_tcf: None,
+            published: None,
             calibration_kind: CalibrationKind::Full,
             settings: CalibrationSettings::default(),
             oblique_correction: true,
@@ -641,6 +701,38 @@ impl Model {
             }
         }
         (!lines.is_empty()).then(|| lines.join(" "))
+    }
+
+    /// The TCF the connected robot's program uses, as far as tcfcal knows: the last one
+    /// published to this cell, else the taught one. `None` while not connected.
+    pub fn robot_tcf(&self) -> Option<RobotTcf> {
+        let cell = self.cell.as_ref()?;
+        let site = self.site();
+        Some(match &self.published {
+            Some(p) if p.site == site => RobotTcf {
+                pose: p.tcf,
+                source: TcfSource::Published {
+                    sequence: p.sequence,
+                },
+            },
+            _ => RobotTcf {
+                pose: cell.taught_tcf,
+                source: TcfSource::Taught,
+            },
+        })
+    }
+
+    /// The accepted TCF when the robot's program does not use it (accepted, not published):
+    /// the screens, the history and the report say so wherever a verdict is.
+    pub fn accepted_not_applied(&self) -> Option<Isometry3<f64>> {
+        let accepted = self.accepted_tcf?;
+        let on_robot = match (self.robot_tcf(), &self.published) {
+            (Some(robot), _) => robot.pose,
+            // Not connected: what was last published; nothing published, not applied.
+            (None, Some(published)) => published.tcf,
+            (None, None) => return Some(accepted),
+        };
+        (!same_tcf(&accepted, &on_robot)).then_some(accepted)
     }
 
     /// Whether the connected cell is a real (or virtual-controller) UR robot.
@@ -836,7 +928,11 @@ impl Model {
                     frame: commissioned.frame,
                     wiring: cell.wiring,
                     guess: ToolGuess {
-                        flange_from_tool: self.current_tcf.unwrap_or(reference.flange_from_tool),
+                        // The TCF the robot uses: the check judges it, and the circles are
+                        // planned where it puts the tool.
+                        flange_from_tool: self
+                            .robot_tcf()
+                            .map_or(reference.flange_from_tool, |t| t.pose),
                         half_width_mm: cell.half_width_mm,
                     },
                     reference: Some(reference.flange_from_tool),
@@ -912,7 +1008,11 @@ impl Model {
                 if let Some(warning) = info.robot.as_ref().and_then(|r| r.warning.clone()) {
                     self.log_line(format!("warning: {warning}"));
                 }
-                self.current_tcf.get_or_insert(info.taught_tcf);
+                // A new virtual cell holds its taught TCF; a robot's program keeps what was
+                // published to it (the app remembers it per robot).
+                if info.robot.is_none() {
+                    self.published = None;
+                }
                 self.cell = Some(*info);
                 self.connected_with = Some(self.cell_choice.clone());
                 self.run = RunState::Idle;
@@ -945,11 +1045,35 @@ impl Model {
                 self.log_line(line.clone());
                 self.error = Some(line);
             }
-            Event::TcfPublished { sequence, tcf } => {
-                self.log_line(format!(
-                    "the robot holds the new TCF {} (publication {sequence}); its program applies it with set_tcp",
-                    crate::ur::pendant::format_pose(&tcf)
-                ));
+            Event::TcfPublished {
+                sequence,
+                tcf,
+                read_back,
+            } => {
+                let line = if !self.on_robot() {
+                    format!(
+                        "the virtual cell now holds TCF {} (publication {sequence})",
+                        crate::ur::pendant::format_pose(&tcf)
+                    )
+                } else if read_back {
+                    format!(
+                        "the robot's TCF registers hold TCF {} (publication {sequence}, read back); the technician's program applies it with set_tcp when it reads them (docs/ur-setup.md)",
+                        crate::ur::pendant::format_pose(&tcf)
+                    )
+                } else {
+                    format!(
+                        "TCF {} was written to the robot's TCF registers (publication {sequence}); this controller does not report its input registers, so it was not read back; the technician's program applies it with set_tcp when it reads them",
+                        crate::ur::pendant::format_pose(&tcf)
+                    )
+                };
+                self.log_line(line);
+                self.published = Some(Publication {
+                    tcf,
+                    sequence,
+                    read_back,
+                    site: self.site(),
+                });
+                self.unsaved = true;
             }
             Event::Samples(samples) => {
                 if let Some(last) = samples.last() {
@@ -980,7 +1104,6 @@ impl Model {
                         report: report.clone(),
                         measured_for: self.measured_now(),
                     });
-                    self.current_tcf = Some(result.flange_from_tool);
                     self.last = None;
                     self.opened_result = None;
                 } else {
@@ -990,6 +1113,7 @@ impl Model {
                         report,
                         truth,
                         accepted: false,
+                        judged_against: self.robot_tcf(),
                     });
                 }
                 self.unsaved = true;

@@ -3,7 +3,9 @@
 
 use super::Model;
 use crate::files::trace::FrameMm;
-use crate::session::{SessionError, SessionFile, StoredCommissioning, StoredReference};
+use crate::session::{
+    SessionError, SessionFile, StoredCommissioning, StoredPublication, StoredReference,
+};
 use crate::workflow::ReferenceTool;
 
 impl SessionFile {
@@ -27,7 +29,13 @@ impl SessionFile {
                 report: r.report.clone(),
                 measured_for: Some(r.measured_for.clone()),
             }),
-            current_tcf: model.current_tcf.as_ref().map(FrameMm::new),
+            current_tcf: model.accepted_tcf.as_ref().map(FrameMm::new),
+            published_tcf: model.published.as_ref().map(|p| StoredPublication {
+                tcf: FrameMm::new(&p.tcf),
+                sequence: p.sequence,
+                read_back: p.read_back,
+                site: p.site.clone(),
+            }),
             calibration_kind: model.calibration_kind,
             oblique_correction: model.oblique_correction,
             settings: model.settings,
@@ -64,7 +72,13 @@ impl SessionFile {
             .as_ref()
             .is_some_and(|c| c.remount_overridden);
         model.reference = reference;
-        model.current_tcf = self.current_tcf.as_ref().map(FrameMm::pose);
+        model.accepted_tcf = self.current_tcf.as_ref().map(FrameMm::pose);
+        model.published = self.published_tcf.as_ref().map(|p| super::Publication {
+            tcf: p.tcf.pose(),
+            sequence: p.sequence,
+            read_back: p.read_back,
+            site: p.site.clone(),
+        });
         model.calibration_kind = self.calibration_kind;
         model.oblique_correction = self.oblique_correction;
         model.settings = self.settings;

@@ -111,10 +111,13 @@ pub enum Event {
         blocked: [bool; 2],
         status: RobotStatus,
     },
-    /// The robot holds the accepted TCF for its program.
+    /// The accepted TCF was published for the robot's program: its number and the TCF as the
+    /// robot's registers report it back (`read_back`; else as written, on a controller that
+    /// does not report its input registers), or as the virtual cell now holds it.
     TcfPublished {
         sequence: i32,
         tcf: Isometry3<f64>,
+        read_back: bool,
     },
     PublishFailed(String),
     Samples(Vec<LiveSample>),
@@ -216,6 +219,10 @@ struct VirtualCellLink {
     link: SimLink,
     technician: Technician,
     scenario: Scenario,
+    /// The TCF its (imagined) robot program uses: the taught one until a TCF is applied, as
+    /// a UR robot's registers hold the last published one; and how many were applied.
+    program_tcf: Isometry3<f64>,
+    publications: i32,
 }
 
 /// A UR robot as the worker holds it.
@@ -579,14 +586,24 @@ impl WorkerThread {
 
     fn publish_tcf(&mut self, tcf: Isometry3<f64>) {
         let outcome = match &mut self.cell {
-            Some(CellLink::Ur(cell)) => cell.link.publish_tcf(&tcf),
-            Some(CellLink::Virtual(_)) => {
-                Err("the virtual cell has no robot program to apply a TCF to".into())
+            Some(CellLink::Ur(cell)) => cell.link.publish_tcf(&tcf).map(|p| Event::TcfPublished {
+                sequence: p.sequence,
+                tcf: p.read_back.unwrap_or(tcf),
+                read_back: p.read_back.is_some(),
+            }),
+            Some(CellLink::Virtual(cell)) => {
+                cell.program_tcf = tcf;
+                cell.publications += 1;
+                Ok(Event::TcfPublished {
+                    sequence: cell.publications,
+                    tcf: cell.program_tcf,
+                    read_back: true,
+                })
             }
             None => Err("no robot is connected; connect first (screen 1)".into()),
         };
         match outcome {
-            Ok(sequence) => self.emit(Event::TcfPublished { sequence, tcf }),
+            Ok(event) => self.emit(event),
             Err(why) => self.emit(Event::PublishFailed(why)),
         }
     }
@@ -618,7 +635,7 @@ impl WorkerThread {
                             }
                         ),
                         wiring: cell.link.wiring(),
-                        taught_tcf: technician::taught_tcf(&cell.link),
+                        taught_tcf: cell.program_tcf,
                         half_width_mm: technician::half_width_guess(&cell.scenario),
                         robot: None,
                         pin: technician::pin_geometry(&cell.scenario),
@@ -1018,6 +1035,8 @@ fn build_virtual_cell(
     link.mount(Mounted::Tool);
     apply_receiver_faults(&mut link, faults);
     Ok(VirtualCellLink {
+        program_tcf: technician::taught_tcf(&link),
+        publications: 0,
         link,
         technician: Technician::new(seed),
         scenario,

@@ -148,6 +148,41 @@ pub struct ReportInput {
     /// Set when the data comes from the virtual cell: what it was. Every page then says
     /// that this is a training report, so that it is never signed as a commissioning.
     pub training: Option<String>,
+    /// The TCF accepted and the one published to the robot, as the session kept them.
+    pub tcf: TcfOnRobot,
+}
+
+/// What the session says of the TCF: the one accepted last and the one published to the
+/// robot's program (Apply); an accepted TCF that was not published is printed loudly.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct TcfOnRobot {
+    /// The accepted TCF as a URScript pose.
+    pub accepted: Option<String>,
+    /// The last publication: its number, the TCF as a URScript pose, whether it was read back.
+    pub published: Option<(i32, String, bool)>,
+    /// An accepted TCF that is not the one published.
+    pub not_applied: bool,
+}
+
+impl TcfOnRobot {
+    /// From a session's accepted and published TCF.
+    pub fn of_session(session: &SessionFile) -> Self {
+        let accepted = session.current_tcf.as_ref().map(|f| f.pose());
+        let published = session.published_tcf.as_ref();
+        let urscript = |pose| crate::files::results::TcfReport::new(&pose).urscript;
+        TcfOnRobot {
+            accepted: accepted.map(urscript),
+            published: published.map(|p| (p.sequence, urscript(p.tcf.pose()), p.read_back)),
+            not_applied: match (accepted, published) {
+                (Some(a), Some(p)) => {
+                    let d = crate::geometry::TcfDeviation::between(&a, &p.tcf.pose());
+                    d.position_mm > 0.002 || d.axis_deg > 1e-4
+                }
+                (Some(_), None) => true,
+                (None, _) => false,
+            },
+        }
+    }
 }
 
 /// What a report made from the virtual cell's data says on every page.
@@ -209,6 +244,7 @@ impl ReportInput {
             report_date_utc: utc_text(crate::history::now_unix_s() as f64),
             sources,
             training,
+            tcf: TcfOnRobot::of_session(session),
         })
     }
 }

@@ -34,15 +34,42 @@ pub(super) fn summary(doc: &mut Document, input: &ReportInput) {
         ),
         None => "none".into(),
     };
+    let t = &input.tcf;
+    let accepted = t
+        .accepted
+        .clone()
+        .unwrap_or_else(|| "none accepted in this session".into());
+    let on_robot = match &t.published {
+        Some((sequence, pose, true)) => {
+            format!("{pose} (publication {sequence}, read back from the robot's registers)")
+        }
+        Some((sequence, pose, false)) => {
+            format!("{pose} (publication {sequence}, written to the robot's registers)")
+        }
+        None => "nothing published: the robot's program uses its taught TCF".into(),
+    };
     doc.key_values(
         &[
             ("Sensor", sensor),
             ("Reference tool", reference),
             ("Latest calibration", latest),
+            ("TCF accepted", accepted),
+            ("TCF on the robot", on_robot),
         ],
         110.0,
         9.5,
     );
+    if t.not_applied {
+        doc.paragraph(
+            "NOT APPLIED: the TCF accepted in this session is not the one published to the \
+             robot; its program still uses the TCF above. Apply it (Apply to robot, or set it \
+             on the pendant), check it with a quick check, then make the report again.",
+            Font::Bold,
+            9.5,
+            super::pdf::WARNING,
+            0.0,
+        );
+    }
 }
 
 fn kind_name(kind: CalibrationKind) -> &'static str {

@@ -65,6 +65,19 @@ pub struct StoredReference {
     pub measured_for: Option<MeasuredFor>,
 }
 
+/// A TCF published to the robot's program, as stored.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StoredPublication {
+    pub tcf: FrameMm,
+    /// The publication number (`IN_TCF_SEQ`).
+    pub sequence: i32,
+    /// Whether `tcf` was read back from the controller (else as written).
+    pub read_back: bool,
+    /// The cell it went to (`CellChoice::site`).
+    pub site: String,
+}
+
 /// A whole session file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -79,8 +92,12 @@ pub struct SessionFile {
     pub faults: InjectedFaults,
     pub commissioning: Option<StoredCommissioning>,
     pub reference: Option<StoredReference>,
-    /// The TCF the robot uses now.
+    /// The TCF accepted last (Accept or Apply); the robot uses it only once published.
     pub current_tcf: Option<FrameMm>,
+    /// The last TCF published to the robot's program (Apply), as reported back (absent in
+    /// files of older builds and before any publication).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub published_tcf: Option<StoredPublication>,
     pub calibration_kind: CalibrationKind,
     pub oblique_correction: bool,
     pub settings: CalibrationSettings,
@@ -132,6 +149,11 @@ impl SessionFile {
                     "holds a number that is not finite".into(),
                 ));
             }
+        }
+        if let Some(p) = &self.published_tcf {
+            p.tcf
+                .checked_pose()
+                .map_err(|why| content("published_tcf.tcf", why))?;
         }
         if let Some(tcf) = &self.current_tcf {
             tcf.checked_pose().map_err(|p| content("current_tcf", p))?;

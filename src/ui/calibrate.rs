@@ -42,6 +42,7 @@ pub fn view(ui: &mut Ui, model: &Model, intents: &mut Vec<Intent>) {
             r.measured_for.describe_tool()
         ));
     }
+    robot_tcf_lines(ui, model);
     if model.training {
         training_note(
             ui,
@@ -74,22 +75,52 @@ pub fn view(ui: &mut Ui, model: &Model, intents: &mut Vec<Intent>) {
         result_panel(ui, model, last, intents);
     } else if let Some(opened) = &model.opened_result {
         ui.separator();
-        opened_result_panel(ui, opened);
+        opened_result_panel(ui, model, opened);
+    }
+}
+
+const RED: Color32 = Color32::from_rgb(210, 50, 40);
+const GREEN: Color32 = Color32::from_rgb(40, 160, 70);
+
+/// The TCF the robot's program uses (what the verdicts judge), and, loudly, an accepted TCF
+/// it does not use.
+fn robot_tcf_lines(ui: &mut Ui, model: &Model) {
+    if let Some(robot) = model.robot_tcf() {
+        ui.label(format!(
+            "The robot's program uses {}: {} (the verdicts judge this TCF).",
+            robot.describe(),
+            crate::ur::pendant::format_pose(&robot.pose)
+        ));
+    }
+    // With a result shown, its panel says it beside the verdict.
+    if model.last.is_none() && model.opened_result.is_none() {
+        not_applied_line(ui, model);
+    }
+}
+
+/// "NOT ON THE ROBOT" for a TCF accepted but not published, wherever a verdict is shown.
+fn not_applied_line(ui: &mut Ui, model: &Model) {
+    if let Some(accepted) = model.accepted_not_applied() {
+        let uses = model
+            .robot_tcf()
+            .map_or_else(|| "another TCF".to_string(), |r| r.describe());
+        ui.label(
+            RichText::new(format!(
+                "NOT ON THE ROBOT: the accepted TCF {} is not what the robot's program uses ({uses}). Press Apply to robot, or set it on the pendant (Installation > TCP) and apply it.",
+                crate::ur::pendant::format_pose(&accepted)
+            ))
+            .color(RED)
+            .strong(),
+        );
     }
 }
 
 /// The headline of a calibration's verdict, in its colour.
 fn verdict(r: &crate::files::results::CalibrationReport) -> (&'static str, Color32) {
     if r.within_tolerance {
-        (
-            "Within tolerance: the robot's TCF is good",
-            Color32::from_rgb(40, 160, 70),
-        )
+        ("Within tolerance: the robot's TCF is good", GREEN)
     } else {
-        (
-            "Outside tolerance: accept the new TCF",
-            Color32::from_rgb(210, 50, 40),
-        )
+        ("Outside tolerance: accept the new TCF", RED)
     }
 }
 
@@ -131,7 +162,7 @@ fn verdict_figures(r: &crate::files::results::CalibrationReport) -> String {
 }
 
 /// The last result of an opened session: what it found, marked as not measured now.
-fn opened_result_panel(ui: &mut Ui, r: &crate::files::results::CalibrationReport) {
+fn opened_result_panel(ui: &mut Ui, model: &Model, r: &crate::files::results::CalibrationReport) {
     let (headline, color) = if r.within_tolerance {
         verdict(r)
     } else {
@@ -147,6 +178,7 @@ fn opened_result_panel(ui: &mut Ui, r: &crate::files::results::CalibrationReport
     ui.label(
         "Measured before the session was saved; shown, not applied. Start a check to measure the tool as it is now.",
     );
+    not_applied_line(ui, model);
     tcf_lines(ui, "Its TCF:", &r.tcf, "Copy URScript pose");
     ui.label(format!(
         "Deviation from the reference: {:.3} mm, {:.3}°; change from the TCF then: {:.3} mm, {:.3}°; cycle time {:.1} s",
@@ -166,14 +198,55 @@ fn result_panel(
     intents: &mut Vec<Intent>,
 ) {
     let r = &last.report;
+    let published = model
+        .published
+        .as_ref()
+        .filter(|p| crate::app::same_tcf(&p.tcf, &last.result.flange_from_tool));
     let (verdict, color) = if last.accepted {
         // After Accept the headline says so, not "accept the new TCF" any more.
-        ("Accepted as the new TCF", Color32::from_rgb(40, 160, 70))
+        ("Accepted as the new TCF", GREEN)
     } else {
         verdict(r)
     };
     ui.label(RichText::new(verdict).color(color).size(18.0).strong());
     figures_line(ui, r, color);
+    if let Some(judged) = &last.judged_against {
+        ui.label(format!(
+            "Judged against the TCF the robot used: {} ({}).",
+            judged.describe(),
+            crate::ur::pendant::format_pose(&judged.pose)
+        ));
+    }
+    // What Apply did, as the robot reported it back; or, loudly, that it is not applied.
+    match published {
+        Some(p) if model.on_robot() => {
+            ui.label(
+                RichText::new(if p.read_back {
+                    format!(
+                        "Applied: the robot's TCF registers hold it (publication {}, read back: {}); the robot's program applies it with set_tcp when it reads them.",
+                        p.sequence,
+                        crate::ur::pendant::format_pose(&p.tcf)
+                    )
+                } else {
+                    format!(
+                        "Applied: written to the robot's TCF registers (publication {}); this controller does not report them back. The robot's program applies it with set_tcp when it reads them.",
+                        p.sequence
+                    )
+                })
+                .color(GREEN),
+            );
+        }
+        Some(p) => {
+            ui.label(
+                RichText::new(format!(
+                    "Applied: the virtual cell holds it (publication {}).",
+                    p.sequence
+                ))
+                .color(GREEN),
+            );
+        }
+        None => not_applied_line(ui, model),
+    }
     tcf_lines(ui, "New TCF:", &r.tcf, "Copy URScript pose");
     ui.label(format!(
         "Deviation from the reference: {:.3} mm, {:.3}°; change from the current TCF: {:.3} mm, {:.3}°; cycle time {:.1} s",
@@ -252,23 +325,20 @@ fn result_panel(
         {
             intents.push(Intent::AcceptResult);
         }
-        if model.on_robot()
-            && ui
-                .add_enabled(
-                    !model.is_running(),
-                    egui::Button::new("Apply to robot"),
-                )
-                .on_hover_text("Accepts the result and publishes it in the robot's TCF registers; the robot program applies it with set_tcp (docs/ur-setup.md)")
-                .clicked()
+        let hover = if model.on_robot() {
+            "Accepts the result and publishes it in the robot's TCF registers, read back; the robot program applies it with set_tcp (docs/ur-setup.md)"
+        } else {
+            "Accepts the result and makes the virtual cell hold it, as a robot's program would after Apply"
+        };
+        if ui
+            .add_enabled(
+                model.cell.is_some() && !model.is_running() && published.is_none(),
+                egui::Button::new("Apply to robot"),
+            )
+            .on_hover_text(hover)
+            .clicked()
         {
             intents.push(Intent::ApplyToRobot);
-        }
-        if last.accepted {
-            ui.label(if model.on_robot() {
-                "Accepted. Apply to robot publishes it for the robot program; or set it by hand with the URScript pose above (Installation > TCP)."
-            } else {
-                "Accepted: set it on the robot with the URScript pose above (Installation > TCP)."
-            });
         }
         if ui.button("Export result (JSON)").clicked() {
             intents.push(Intent::ExportResult);

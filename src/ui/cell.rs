@@ -186,6 +186,13 @@ pub fn view(ui: &mut Ui, model: &Model, intents: &mut Vec<Intent>) {
     if model.faults.y_beam_turned_deg != 0.0 {
         ui.label("A turned beam moves the crossing: commission the sensor again to see ε change.");
     }
+    if ui
+        .add_enabled(model.cell.is_some(), egui::Button::new("Pull the cable"))
+        .on_hover_text("The link to the virtual cell is lost, as when a robot's network cable is pulled: a run stops at once and says why; connect again afterwards")
+        .clicked()
+    {
+        intents.push(Intent::PullCable);
+    }
 }
 
 fn labelled_drag(ui: &mut Ui, label: &str, value: &mut f64, speed: f64, suffix: &str) -> bool {

@@ -214,6 +214,7 @@ impl TcfcalApp {
                 }
             }
             Effect::RaiseStop => self.worker.raise_stop(),
+            Effect::PullCable => self.worker.cut_link(),
             dialog => self.deferred.push(dialog),
         }
     }
@@ -232,6 +233,7 @@ impl TcfcalApp {
         match effect {
             Effect::Worker(_)
             | Effect::RaiseStop
+            | Effect::PullCable
             | Effect::Record(_)
             | Effect::LoadHistory
             | Effect::OpenTraceFile(_) => self.carry_out_windowless(effect),

@@ -184,6 +184,9 @@ const SAMPLE_BUFFER_S: f64 = 120.0;
 struct Shared {
     link: LinkState,
     latest: Option<Sample>,
+    /// The TCF registers as the controller reports them back (`IN_TCF_X` .. `_RZ`,
+    /// `IN_TCF_SEQ`), if its output recipe has them.
+    tcf_echo: Option<[i32; 7]>,
     /// How often the program paused: each time the position after the sent motions is unknown.
     interruptions: u64,
 }
@@ -213,6 +216,8 @@ pub struct UrLink {
     /// The session's id base, from which TCF publications are numbered.
     base: i32,
     tcf_publications: i32,
+    /// Whether the controller reports the TCF registers back (its output recipe has them).
+    tcf_read_back: bool,
     /// Whether the controller's robot messages can be read, in the technician's words.
     robot_messages: RobotMessages,
 }
@@ -283,6 +288,31 @@ struct Fields {
     runtime_state: usize,
     out: [usize; 9],
     cmd_echo: Option<usize>,
+    tcf_echo: Option<[usize; 7]>,
+}
+
+/// The TCF input registers in their read-back order: x, y, z, rx, ry, rz, publication.
+const TCF_ECHO: [Register; 7] = [
+    reg::IN_TCF_X,
+    reg::IN_TCF_Y,
+    reg::IN_TCF_Z,
+    reg::IN_TCF_RX,
+    reg::IN_TCF_RY,
+    reg::IN_TCF_RZ,
+    reg::IN_TCF_SEQ,
+];
+
+/// How long a publication waits for the controller to report the TCF registers back: many
+/// RTDE periods (8 ms on a CB3), short beside a technician's reaction.
+const TCF_READ_BACK_LIMIT: Duration = Duration::from_millis(1000);
+
+/// What a publication of the TCF did: its number, and the TCF as the controller reports its
+/// registers back (`None`: this controller does not report input registers, so the value
+/// was written but not read back).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TcfPublication {
+    pub sequence: i32,
+    pub read_back: Option<Isometry3<f64>>,
 }
 
 const OUT_REGISTERS: [Register; 9] = [
@@ -311,6 +341,8 @@ struct Decoded {
     out: [i32; 9],
     /// The command id input register as the controller holds it (if it reports inputs).
     cmd_echo: Option<i32>,
+    /// The TCF input registers as the controller holds them (if it reports them).
+    tcf_echo: Option<[i32; 7]>,
     /// Whether `base_from_flange` had the TCP offset taken off (the controller reports
     /// `tcp_offset`); otherwise it is the TCP pose, and the pivot of the executing motion is
     /// taken off by the RTDE thread.
@@ -386,6 +418,13 @@ impl Fields {
             runtime_state: at("runtime_state")?,
             out,
             cmd_echo: recipe.index_of(&reg::IN_CMD_ID.rtde_name()),
+            tcf_echo: {
+                let at: Vec<usize> = TCF_ECHO
+                    .iter()
+                    .filter_map(|r| recipe.index_of(&r.rtde_name()))
+                    .collect();
+                <[usize; 7]>::try_from(at).ok()
+            },
         })
     }
 
@@ -424,6 +463,18 @@ impl Fields {
             Some(i) => Some(get(i).and_then(Value::as_i32).ok_or("input_int_register")?),
             None => None,
         };
+        let tcf_echo = match self.tcf_echo {
+            Some(at) => {
+                let mut values = [0i32; 7];
+                for (slot, i) in values.iter_mut().zip(at) {
+                    *slot = get(i)
+                        .and_then(Value::as_i32)
+                        .ok_or("input_int_register (TCF)")?;
+                }
+                Some(values)
+            }
+            None => None,
+        };
         let finite = tcp
             .iter()
             .chain(offset.iter().flatten())
@@ -445,6 +496,7 @@ impl Fields {
             runtime_state: runtime_state as u32,
             out,
             cmd_echo,
+            tcf_echo,
         })
     }
 }
@@ -858,7 +910,13 @@ fn setup_outputs(
                 return Ok((client, recipe));
             }
             Err(RtdeError::Recipe(RecipeError::NotFound { name })) if optional.contains(&name) => {
-                names.retain(|n| *n != name);
+                // A controller without one TCF register read-back has none: all go at once.
+                let tcf: Vec<String> = TCF_ECHO.iter().map(Register::rtde_name).collect();
+                if tcf.contains(&name) {
+                    names.retain(|n| !tcf.contains(n));
+                } else {
+                    names.retain(|n| *n != name);
+                }
                 // `safety_status` gives way to `safety_mode`, which every controller has.
                 if name == "safety_status" {
                     names.push("safety_mode".into());
@@ -901,11 +959,14 @@ impl UrLink {
         // Read back, so the script is started only once the controller holds the id base.
         let echo = reg::IN_CMD_ID.rtde_name();
         names.push(echo.clone());
+        // The TCF registers read back, so that Apply says what the controller holds.
+        names.extend(TCF_ECHO.iter().map(Register::rtde_name));
         // Fields tcfcal can do without, on a controller that lacks them: the echo (a fixed
         // wait instead), `tcp_offset` (the pivot of the executing motion instead) and
         // `safety_status` (`safety_mode` instead; when RTDE got `safety_status` is not
         // documented, the dashboard's `safetystatus` came with 5.4).
-        let optional = [echo, "tcp_offset".to_owned(), "safety_status".to_owned()];
+        let mut optional = vec![echo, "tcp_offset".to_owned(), "safety_status".to_owned()];
+        optional.extend(TCF_ECHO.iter().map(Register::rtde_name));
         let (mut client, recipe) =
             setup_outputs(host, options, client, frequency_hz, &mut names, &optional)?;
         let safety_name = names
@@ -914,6 +975,7 @@ impl UrLink {
             .cloned()
             .unwrap_or_else(|| "safety_mode".into());
         let fields = Fields::new(&recipe, &safety_name)?;
+        let tcf_read_back = fields.tcf_echo.is_some();
         let mut inputs = Inputs::new(setup_inputs(&mut client, timeout)?);
         inputs.set_double(reg::IN_STOP_DECEL, options.limits.stop_decel_mm_s2 / 1000.0);
         client.start()?;
@@ -966,6 +1028,7 @@ impl UrLink {
         let shared = Arc::new(Mutex::new(Shared {
             link: LinkState::Connected,
             latest: None,
+            tcf_echo: None,
             interruptions: 0,
         }));
         let (cmd_tx, cmd_rx) = channel();
@@ -1005,6 +1068,7 @@ impl UrLink {
             frequency_hz,
             base,
             tcf_publications: 0,
+            tcf_read_back,
             robot_messages,
         })
     }
@@ -1016,10 +1080,15 @@ impl UrLink {
     }
 
     /// Publishes `flange_from_tool` in the TCF registers (`IN_TCF_*`, µm and µrad) for the
-    /// technician's program, which applies it with `set_tcp` (`docs/ur-setup.md`). Returns the
-    /// publication number written to `IN_TCF_SEQ` with it (never 0, new each time: numbered
-    /// from the session's fresh id base, so a later session does not repeat it).
-    pub fn publish_tcf(&mut self, flange_from_tool: &Isometry3<f64>) -> Result<i32, String> {
+    /// technician's program, which applies it with `set_tcp` (`docs/ur-setup.md`), and waits
+    /// (up to [`TCF_READ_BACK_LIMIT`]) until the controller reports the registers back with
+    /// it. Returns the publication number written to `IN_TCF_SEQ` (never 0, new each time:
+    /// numbered from the session's fresh id base, so a later session does not repeat it) and
+    /// the TCF read back; a controller that does not report its input registers gives none.
+    pub fn publish_tcf(
+        &mut self,
+        flange_from_tool: &Isometry3<f64>,
+    ) -> Result<TcfPublication, String> {
         if let Some(reason) = self.lost() {
             return Err(LinkError::Lost { reason }.to_string());
         }
@@ -1032,7 +1101,43 @@ impl UrLink {
         self.commands
             .send(Cmd::PublishTcf(values, sequence))
             .map_err(|_| self.lost_error().to_string())?;
-        Ok(sequence)
+        let deadline = Instant::now() + TCF_READ_BACK_LIMIT;
+        loop {
+            if let Some(reason) = self.lost() {
+                return Err(LinkError::Lost { reason }.to_string());
+            }
+            if !self.tcf_read_back {
+                return Ok(TcfPublication {
+                    sequence,
+                    read_back: None,
+                });
+            }
+            let echo = self.lock().tcf_echo;
+            match echo {
+                Some(echo) if echo[6] == sequence => {
+                    let mut v = [0.0; 6];
+                    for (i, (slot, raw)) in v.iter_mut().zip(echo).enumerate() {
+                        // µm → mm, µrad → rad, as `tcf_register_values` wrote them.
+                        *slot = f64::from(raw) / if i < 3 { 1000.0 } else { 1e6 };
+                    }
+                    return Ok(TcfPublication {
+                        sequence,
+                        read_back: Some(crate::ur::pendant::pose_from_values(&v)),
+                    });
+                }
+                _ if Instant::now() >= deadline => {
+                    return Err(format!(
+                        "the controller did not report publication {sequence} back in its TCF registers within {} ms (it reports {}): check the link and apply again",
+                        TCF_READ_BACK_LIMIT.as_millis(),
+                        echo.map_or_else(
+                            || "nothing yet".to_string(),
+                            |e| format!("publication {}", e[6])
+                        )
+                    ));
+                }
+                _ => std::thread::sleep(Duration::from_millis(2)),
+            }
+        }
     }
 
     /// The controller's software version.
@@ -1288,7 +1393,11 @@ impl Publisher {
             safety: d.safety,
             motion,
         };
-        self.shared.lock().unwrap_or_else(|p| p.into_inner()).latest = Some(sample);
+        {
+            let mut shared = self.shared.lock().unwrap_or_else(|p| p.into_inner());
+            shared.latest = Some(sample);
+            shared.tcf_echo = d.tcf_echo;
+        }
         match self.samples.try_send(sample) {
             Ok(()) => true,
             Err(TrySendError::Full(_)) => {

@@ -30,7 +30,7 @@ pub mod script;
 pub mod secondary;
 pub mod setup;
 
-pub use link::{UrError, UrLink, UrOptions};
+pub use link::{TcfPublication, UrError, UrLink, UrOptions};
 
 /// The secondary client interface, where tcfcal sends its script (UR's "Remote Control Via
 /// TCP/IP": 30002 on CB3 and e-Series); it streams "only robot state and the Version

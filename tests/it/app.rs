@@ -65,6 +65,7 @@ fn carry_out(model: &mut Model, worker: &Worker, effects: Vec<Effect>) {
         match effect {
             Effect::Worker(command) => worker.send(command).expect("worker alive"),
             Effect::RaiseStop => worker.raise_stop(),
+            Effect::PullCable => worker.cut_link(),
             other => panic!("unexpected effect {other:?}"),
         }
     }
@@ -482,7 +483,7 @@ fn a_robot_moved_after_start_does_not_make_the_first_move_shown() {
 }
 
 #[test]
-fn apply_to_robot_is_refused_on_the_virtual_cell() {
+fn apply_and_the_jog_stations_are_refused_without_what_they_need() {
     let mut model = Model::new();
     assert!(model.on_intent(Intent::ApplyToRobot).is_empty());
     assert!(model.error.as_deref().unwrap_or("").contains("no result"));
@@ -660,7 +661,7 @@ fn the_job_on_the_virtual_cell_through_the_model() {
     assert!(error.axis_deg < 0.2, "{error:?}");
 
     model.on_intent(Intent::AcceptResult);
-    assert_eq!(model.current_tcf, Some(last.result.flange_from_tool));
+    assert_eq!(model.accepted_tcf, Some(last.result.flange_from_tool));
     // The report prints this calibration's own trace.
     let printed = model.report_trace().expect("the calibration's trace");
     assert_eq!(
@@ -1657,7 +1658,13 @@ fn the_preview_is_the_path_the_robot_then_takes_for_a_tilted_and_an_offset_tcf()
     let tilted = reference * Isometry3::rotation(nalgebra::Vector3::x() * 2f64.to_radians());
     let offset = Isometry3::translation(2.0, -1.5, 0.0) * reference;
     for (what, tcf) in [("tilted 2°", tilted), ("offset 2.5 mm", offset)] {
-        model.current_tcf = Some(tcf);
+        // The robot's program holds it (as after Apply): the circles are planned for it.
+        model.published = Some(Publication {
+            tcf,
+            sequence: 1,
+            read_back: true,
+            site: model.site(),
+        });
         let drawn = tcfcal::ui::plots::preview_paths(&model, &model.preview());
         assert_eq!(
             drawn.len(),

@@ -90,6 +90,7 @@ fn job() -> &'static Job {
             report: report.clone(),
             truth: Some(run.truth),
             accepted: false,
+            judged_against: None,
         });
         let mut trace = TraceFile::new(
             "virtual cell ur10e-nominal, seed 21".into(),

@@ -228,7 +228,7 @@ fn the_whole_job_through_the_window() {
     harness.get_by_label("Accept as new TCF").click();
     harness.run();
     assert_eq!(
-        harness.state().model.current_tcf,
+        harness.state().model.accepted_tcf,
         Some(last.result.flange_from_tool)
     );
     // The headline says it was accepted, no longer what to do.
@@ -337,7 +337,7 @@ fn the_whole_job_through_the_window() {
     assert!(model.error.is_none(), "{:?}", model.error);
     assert!(model.commissioned.is_some());
     assert!(model.reference.is_some());
-    let reopened_tcf = model.current_tcf.expect("the current TCF");
+    let reopened_tcf = model.accepted_tcf.expect("the accepted TCF");
     let change =
         tcfcal::geometry::TcfDeviation::between(&reopened_tcf, &last.result.flange_from_tool);
     assert!(
@@ -592,16 +592,25 @@ fn the_job_on_a_ur_robot_through_the_window() {
         .model
         .log
         .iter()
-        .any(|l| l.contains("the robot holds the new TCF"))
+        .any(|l| l.contains("the robot's TCF registers hold TCF"))
     {
         harness.step();
         assert!(start.elapsed() < Duration::from_secs(5), "not published");
         std::thread::sleep(Duration::from_millis(5));
     }
     assert_eq!(
-        harness.state().model.current_tcf,
+        harness.state().model.accepted_tcf,
         Some(last.result.flange_from_tool)
     );
+    // The screen says what Apply did, as the controller reported it back (issue 21).
+    harness.run();
+    assert!(
+        harness
+            .query_all_by_label_contains("Applied: the robot's TCF registers hold it (publication")
+            .next()
+            .is_some()
+    );
+    assert!(harness.state().model.accepted_not_applied().is_none());
     // What the robot program reads: the registers, µm and µrad (give the RTDE cycle time).
     std::thread::sleep(Duration::from_millis(100));
     let read = |r: tcfcal::ur::registers::Register| {

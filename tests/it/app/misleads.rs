@@ -373,3 +373,123 @@ fn nothing_replaces_what_a_running_run_belongs_to() {
         vec![Effect::OpenSessionDialog]
     );
 }
+
+#[test]
+fn verdicts_judge_the_tcf_the_robot_holds_not_one_only_accepted() {
+    // Issue 21 point 1: after Apply, the tool bent further; only Accept was pressed; the next
+    // check said "Within tolerance: the robot's TCF is good" though the robot still held a
+    // TCF 1.5 mm off.
+    use tcfcal::geometry::TcfDeviation;
+    use tcfcal::sim::ToolFault;
+    let (mut model, worker) = commissioned_with_reference(nominal_cell());
+    let bent = ToolFault {
+        lateral_offset_mm: [1.0, -0.5],
+        tilt_deg: 1.0,
+        tilt_azimuth_deg: 20.0,
+        length_change_mm: -0.5,
+    };
+    model.on_intent(Intent::SetToolFault(Some(bent)));
+    act(
+        &mut model,
+        &worker,
+        Intent::StartCalibration,
+        Duration::from_secs(60),
+    );
+    let first = model.last.clone().expect("a result");
+    assert!(
+        !first.result.within_tolerance,
+        "judged against the taught TCF"
+    );
+    assert_eq!(
+        first.judged_against.map(|t| t.source),
+        Some(TcfSource::Taught)
+    );
+    // Apply: the virtual cell holds it, as a robot's registers would.
+    let effects = model.on_intent(Intent::ApplyToRobot);
+    assert!(
+        effects.contains(&Effect::Worker(Command::PublishTcf(
+            first.result.flange_from_tool
+        ))),
+        "{effects:?}"
+    );
+    carry_out(&mut model, &worker, effects);
+    let start = std::time::Instant::now();
+    while model.published.is_none() {
+        assert!(
+            start.elapsed() < crate::hang_guard(Duration::from_secs(5)),
+            "not applied"
+        );
+        if let Some(event) = worker.wait(Duration::from_millis(50)) {
+            model.on_event(event);
+        }
+    }
+    let applied = model.robot_tcf().expect("connected");
+    assert!(matches!(applied.source, TcfSource::Published { .. }));
+    assert!(same_tcf(&applied.pose, &first.result.flange_from_tool));
+    assert!(model.accepted_not_applied().is_none());
+
+    // Bent 1.5 mm further; a calibration finds it and only Accept is pressed.
+    let further = ToolFault {
+        lateral_offset_mm: [2.0, -1.6],
+        ..bent
+    };
+    model.on_intent(Intent::SetToolFault(Some(further)));
+    act(
+        &mut model,
+        &worker,
+        Intent::StartCalibration,
+        Duration::from_secs(60),
+    );
+    let second = model.last.clone().expect("a result");
+    assert!(!second.result.within_tolerance);
+    model.on_intent(Intent::AcceptResult);
+    assert!(
+        model.accepted_not_applied().is_some(),
+        "accepted, not applied"
+    );
+    assert!(
+        model.log.iter().any(|l| l.contains("still uses")),
+        "{:?}",
+        model.log
+    );
+
+    // The next check of the same tool judges the TCF the robot holds (the applied one,
+    // about 1.5 mm off the tool), not the accepted one, and the history row says so.
+    model.on_intent(Intent::SetCalibrationKind(
+        tcfcal::procedure::CalibrationKind::Check,
+    ));
+    let rows = act_recording(
+        &mut model,
+        &worker,
+        Intent::StartCalibration,
+        Duration::from_secs(60),
+    );
+    let check = model.last.clone().expect("a result");
+    let truth = check.truth.expect("the virtual cell's truth");
+    let off = TcfDeviation::between(&applied.pose, &truth);
+    assert!(off.position_mm > 1.0, "{off:?}");
+    assert!(
+        !check.result.within_tolerance,
+        "the check called the robot's TCF good"
+    );
+    assert!(
+        (check.result.change_from_current.position_mm - off.position_mm).abs() < 0.1,
+        "{:?} vs {off:?}",
+        check.result.change_from_current
+    );
+    assert_eq!(check.judged_against.map(|t| t.source), Some(applied.source));
+    let row = rows
+        .iter()
+        .find(|r| r.entry.kind == EntryKind::Check)
+        .expect("the check is recorded");
+    assert!(
+        row.entry.note.contains("judged against the TCF published"),
+        "{}",
+        row.entry.note
+    );
+    assert!(row.entry.note.contains("NOT APPLIED"), "{}", row.entry.note);
+    // The session and its report say it too.
+    let session = tcfcal::session::SessionFile::from_model(&model);
+    let report = tcfcal::report::ReportInput::from_session(&session, None, "test").expect("report");
+    assert!(report.tcf.not_applied);
+}

@@ -99,3 +99,32 @@ fn open_session_is_not_offered_while_a_run_goes() {
         std::thread::sleep(Duration::from_millis(5));
     }
 }
+
+#[test]
+fn the_trainers_pulled_cable_is_in_the_fault_panel() {
+    // Issue 21 point 14: the worker could cut the virtual cell's link, but no control led
+    // there.
+    let mut harness = harness(VecDeque::new());
+    let ctx = harness.ctx.clone();
+    harness.state_mut().apply(&ctx, Intent::Connect);
+    wait_until(&mut harness, Duration::from_secs(10), |app| {
+        app.model.cell.is_some()
+    });
+    harness.state_mut().apply(&ctx, Intent::StartCommissioning);
+    harness.run_steps(2);
+    assert!(harness.state().model.is_running());
+    harness.get_by_label("Pull the cable").click();
+    let start = std::time::Instant::now();
+    while harness.state().model.is_running() {
+        assert!(start.elapsed() < crate::hang_guard(Duration::from_secs(30)));
+        harness.step();
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let model = &harness.state().model;
+    let error = model.error.clone().unwrap_or_default();
+    assert!(error.contains("the cable was pulled"), "{error}");
+    assert!(
+        model.cell.is_none(),
+        "the lost cell is still shown connected"
+    );
+}

@@ -722,3 +722,28 @@ fn without_the_primary_interface_the_link_connects_and_says_what_it_cannot_repor
         "{reason}"
     );
 }
+
+#[test]
+fn a_published_tcf_is_read_back_from_the_controllers_registers() {
+    // Issue 21 point 1: Apply says what the robot holds, as read back, not what was sent.
+    let (controller, mut link) = connect(8);
+    let tcf = Isometry3::from_parts(
+        Translation3::new(1.841, -0.507, 181.234),
+        UnitQuaternion::from_euler_angles(0.012, -0.021, 0.3),
+    );
+    let published = link.publish_tcf(&tcf).expect("published");
+    let read_back = published
+        .read_back
+        .expect("the controller reports its input registers");
+    let d = tcfcal::geometry::TcfDeviation::between(&read_back, &tcf);
+    // The registers hold µm and µrad.
+    assert!(d.position_mm < 0.001 && d.axis_deg < 1e-4, "{d:?}");
+    assert_eq!(
+        controller.input_int_register(usize::from(tcfcal::ur::registers::IN_TCF_SEQ.index)),
+        Some(published.sequence)
+    );
+    // A second publication is a new number, and read back too.
+    let again = link.publish_tcf(&Isometry3::identity()).expect("published");
+    assert_ne!(again.sequence, published.sequence);
+    assert!(again.read_back.is_some());
+}
