@@ -6,6 +6,9 @@ use egui::{Color32, RichText};
 use crate::app::{FrameChoice, Intent, Model};
 use crate::workflow::Commissioned;
 
+/// One figure of a frame, as the table shows it.
+type Describe = fn(&Commissioned) -> String;
+
 /// The keep-or-replace dialog, while the model waits for the answer.
 pub fn dialog(ctx: &egui::Context, model: &Model, intents: &mut Vec<Intent>) {
     let (Some(change), Some(in_use)) = (&model.frame_change, &model.commissioned) else {
@@ -26,7 +29,7 @@ pub fn dialog(ctx: &egui::Context, model: &Model, intents: &mut Vec<Intent>) {
                 ui.label(RichText::new("in use").strong());
                 ui.label(RichText::new(format!("new ({})", change.how)).strong());
                 ui.end_row();
-                let rows: [(&str, fn(&Commissioned) -> String); 3] = [
+                let rows: [(&str, Describe); 3] = [
                     ("beam angle ε", |c| format!("{:.3}°", c.perpendicularity.epsilon_deg)),
                     ("origin M (mm, base)", |c| {
                         let o = c.frame.origin();

@@ -146,6 +146,9 @@ pub enum PassRefusal {
     },
 }
 
+/// A direction in the base frame.
+type Direction = Unit<Vector3<f64>>;
+
 /// One blocked-to-clear pair of edges of a beam, oldest first.
 #[derive(Debug, Clone, Copy)]
 struct Sweep {
@@ -162,7 +165,7 @@ impl Sweep {
     }
 
     /// The jog's direction at both edges, if both were seen while jogging.
-    fn directions(&self) -> Option<(Unit<Vector3<f64>>, Unit<Vector3<f64>>)> {
+    fn directions(&self) -> Option<(Direction, Direction)> {
         Some((self.blocked.moving?, self.clear.moving?))
     }
 
