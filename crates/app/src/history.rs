@@ -4,6 +4,8 @@
 use super::{Effect, Event, Model};
 use crate::files::trace::TraceFile;
 use tcfcal_history::{Entry, EntryKind, TraceState};
+use crate::procedure::CommissioningResult;
+use crate::workflow::record::RunOutcome;
 
 /// A run for the shell to record: the entry (the shell stamps the time) and its trace.
 #[derive(Debug, Clone, PartialEq)]
@@ -85,13 +87,76 @@ impl Model {
         let Event::Record(run) = event else {
             return Vec::new();
         };
-        let Some(entry) = Entry::of_run(run, 0) else {
-            return Vec::new();
+        let mut entry = match &run.outcome {
+            // Recorded with the frame it offers and what the technician decided
+            // (`Model::offer_commissioned`).
+            RunOutcome::Commissioned(_) => return Vec::new(),
+            RunOutcome::Calibrated { result, .. } => {
+                let Some(mut entry) = Entry::of_run(run, 0) else {
+                    return Vec::new();
+                };
+                if result.kind != crate::procedure::CalibrationKind::Reference {
+                    entry.note = join_note(&entry.note, &self.verdict_note());
+                }
+                entry
+            }
+            _ => match Entry::of_run(run, 0) {
+                Some(entry) => entry,
+                None => return Vec::new(),
+            },
         };
+        if self.on_overridden_frame() {
+            entry.note = join_note(
+                &entry.note,
+                "measured in a sensor frame whose RE-MOUNT verdict was overridden",
+            );
+        }
         vec![Effect::Record(Box::new(Record {
             entry,
             trace: self.last_trace.clone(),
         }))]
+    }
+
+    /// What a verdict recorded now was judged against, and, loudly, an accepted TCF the
+    /// robot does not use.
+    pub(super) fn verdict_note(&self) -> String {
+        let judged = self
+            .robot_tcf()
+            .map(|t| format!("judged against {}", t.describe()))
+            .unwrap_or_default();
+        match self.accepted_not_applied() {
+            Some(accepted) => join_note(
+                &judged,
+                &format!(
+                    "NOT APPLIED: the accepted TCF {} is not on the robot",
+                    crate::ur::pendant::format_pose(&accepted)
+                ),
+            ),
+            None => judged,
+        }
+    }
+
+    /// The history row of a commissioning measured `how` (the shell stamps the time).
+    pub(super) fn commissioning_record(
+        &self,
+        result: &CommissioningResult,
+        how: &str,
+        trace: Option<Box<TraceFile>>,
+    ) -> Record {
+        let mut entry = Entry::commissioning(result, &self.identifiers, 0);
+        entry.note = format!("{how}: {}", entry.note);
+        Record { entry, trace }
+    }
+
+    /// The history row of an overridden RE-MOUNT verdict: no measurement, the decision.
+    pub(super) fn override_record(&self, advice: &str) -> Record {
+        let mut entry = Entry::failed(EntryKind::Commissioning, "", &self.identifiers, 0);
+        entry.error = None;
+        entry.verdict = tcfcal_history::Verdict::Outside;
+        entry.note = format!(
+            "RE-MOUNT verdict overridden by the technician ({advice}); the runs after this measure in that sensor frame anyway"
+        );
+        Record { entry, trace: None }
     }
 
     /// The History screen's row `index` asked to open its trace.
@@ -114,6 +179,15 @@ impl Model {
             Some(TraceState::None) => self.refuse("no trace was kept for this run"),
             None => self.refuse("that row is no longer in the history; press Refresh"),
         }
+    }
+}
+
+/// A row's note with one more thing said.
+fn join_note(note: &str, more: &str) -> String {
+    if note.is_empty() {
+        more.to_owned()
+    } else {
+        format!("{note}; {more}")
     }
 }
 

@@ -22,7 +22,7 @@ pub mod session;
 mod vocabulary;
 pub mod worker;
 
-use nalgebra::{Isometry3, Point3};
+use nalgebra::Isometry3;
 
 use crate::files::results::CalibrationReport;
 use crate::geometry::{JogPoint, TcfDeviation};
@@ -33,15 +33,16 @@ use crate::robot::Motion;
 use crate::signal::SensorWiring;
 use crate::sim::{GroundTruth, ToolFault};
 
+pub use crate::procedure::jog::{JogEdge, ManualCapture, ManualPass};
 pub use crate::series::{LiveSample, StepProgress};
 pub use crate::workflow::ur_setup::{UrConnection, UrSetup};
 pub use crate::workflow::{
-    CellChoice, Commissioned, CommissionedError, Identifiers, InjectedFaults, MeasuredFor,
-    ReferenceTool,
+    CellChoice, Commissioned, CommissionedError, FrameDifference, Identifiers, InjectedFaults,
+    MeasuredFor, ReferenceTool,
 };
 pub use history::{HistoryRow, HistoryScreen, Record};
 pub use outcomes::{ShellEvent, WrittenFile};
-pub use vocabulary::{Command, Event, JogEdge, RobotCommissioning, RobotStatus};
+pub use vocabulary::{Command, Event, RobotCommissioning, RobotStatus};
 pub use worker::{Worker, WorkerGone};
 
 /// The screens, in the order the job goes.
@@ -179,30 +180,33 @@ pub struct MeasuredElsewhere {
     pub then: Option<CalibrationKind>,
 }
 
+/// A new sensor frame that differs from the one in use beyond what one sensor commissioned
+/// twice would, waiting for the technician's keep or replace.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FrameChange {
+    pub new: Commissioned,
+    /// How it was measured: "automatic sweep", "captured by hand".
+    pub how: &'static str,
+    pub difference: FrameDifference,
+    /// The new commissioning's history row, recorded with the answer.
+    pub record: Box<Record>,
+}
+
+/// The technician's answer to a new sensor frame that differs from the one in use.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FrameChoice {
+    /// Keep the frame in use (and the reference measured in it); the new one is not used.
+    KeepInUse,
+    /// Use the new frame: the sensor was moved or re-aligned; the reference and the results
+    /// measured in the old one are dropped.
+    Replace,
+}
+
 /// A saved trace opened for troubleshooting: where it came from and its samples.
 #[derive(Debug, Clone, PartialEq)]
 pub struct OpenedTrace {
     pub source: String,
     pub samples: Vec<LiveSample>,
-}
-
-/// The two sweeps that locate a point (docs/method.md section 1).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum ManualPass {
-    /// Pin vertical, jogged sideways across the beam: the point's x and y.
-    #[default]
-    Lateral,
-    /// Pin horizontal across the beam, jogged down (or up) through it: the point's z.
-    Vertical,
-}
-
-impl ManualPass {
-    pub fn describe(self) -> &'static str {
-        match self {
-            ManualPass::Lateral => "lateral pass (pin vertical, sideways across the beam)",
-            ManualPass::Vertical => "vertical pass (pin horizontal, down through the beam)",
-        }
-    }
 }
 
 /// Where the technician turns the pin for a manual pass.
@@ -226,48 +230,53 @@ impl PinAttitude {
     }
 }
 
-/// Manual commissioning: the passes captured by jogging, per point A, B, C, D.
+/// A TCF published to the robot's program (Apply), as the robot reported it back.
 #[derive(Debug, Clone, PartialEq)]
-pub struct ManualCapture {
-    /// The point and the pass being captured now.
-    pub point: JogPoint,
-    pub pass: ManualPass,
-    /// The jog edges from this index on belong to the pass being captured.
-    pub from_edge: usize,
-    /// Per point, A to D: the lateral and the vertical sweep.
-    pub captured: [[Option<crate::geometry::SweepCapture>; 2]; 4],
+pub struct Publication {
+    pub tcf: Isometry3<f64>,
+    /// The publication number (`IN_TCF_SEQ` on a UR robot).
+    pub sequence: i32,
+    /// Whether `tcf` is what the controller reported back from its registers (else what was
+    /// written: the controller does not report its input registers).
+    pub read_back: bool,
+    /// The cell it went to ([`Model::site`]).
+    pub site: String,
 }
 
-impl Default for ManualCapture {
-    fn default() -> Self {
-        ManualCapture {
-            point: JogPoint::A,
-            pass: ManualPass::default(),
-            from_edge: 0,
-            captured: Default::default(),
+/// Where the TCF the robot's program uses comes from, as far as tcfcal knows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TcfSource {
+    /// The taught TCF tcfcal was given (screen 1; the virtual cell's own).
+    Taught,
+    /// The last TCF tcfcal published (Apply).
+    Published { sequence: i32 },
+}
+
+/// The TCF the robot's program uses, as far as tcfcal knows: what every verdict judges
+/// against. While tcfcal's own script runs, the robot reports tcfcal's TCP, not the
+/// program's; so this is the taught TCF, or the last one published (Apply) and read back.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RobotTcf {
+    pub pose: Isometry3<f64>,
+    pub source: TcfSource,
+}
+
+impl RobotTcf {
+    /// "the taught TCF" / "publication 3 (read back from the robot's registers)".
+    pub fn describe(&self) -> String {
+        match self.source {
+            TcfSource::Taught => "the taught TCF".to_string(),
+            TcfSource::Published { sequence } => {
+                format!("the TCF published to it (publication {sequence})")
+            }
         }
     }
 }
 
-impl ManualCapture {
-    /// The lateral and the vertical sweep of a point, as far as captured.
-    pub fn passes(&self, point: JogPoint) -> &[Option<crate::geometry::SweepCapture>; 2] {
-        &self.captured[point.index()]
-    }
-
-    /// The point's captures once both passes exist.
-    pub fn captures(&self, point: JogPoint) -> Option<crate::geometry::BeamPointCaptures> {
-        let [lateral, vertical] = self.passes(point);
-        Some(crate::geometry::BeamPointCaptures {
-            lateral: (*lateral)?,
-            vertical: (*vertical)?,
-        })
-    }
-
-    /// The point in the base frame once both passes exist (the automatic sweep's formula).
-    pub fn point(&self, point: JogPoint) -> Option<Point3<f64>> {
-        self.captures(point)?.beam_point().ok()
-    }
+/// Whether two TCFs are the same to the registers' resolution (1 µm, 1 µrad).
+pub fn same_tcf(a: &Isometry3<f64>, b: &Isometry3<f64>) -> bool {
+    let d = TcfDeviation::between(a, b);
+    d.position_mm <= 0.002 && d.axis_deg <= 1e-4
 }
 
 /// A finished calibration or check, with the truth beside it on the virtual cell.
@@ -279,6 +288,9 @@ pub struct Finished {
     pub truth: Option<Isometry3<f64>>,
     /// Whether the technician accepted it as the robot's new TCF.
     pub accepted: bool,
+    /// The robot's TCF its verdict judged against (`None`: measured before connecting, as
+    /// never happens, or a result of an older build).
+    pub judged_against: Option<RobotTcf>,
 }
 
 impl Finished {
@@ -378,6 +390,8 @@ pub enum Intent {
     SetBeamTurn(f64),
     /// Put the virtual cell's safety system in this state (the trainer's fault panel).
     SetSafety(crate::robot::SafetyStatus),
+    /// Training: pull the virtual cell's cable; the link is lost at its next use.
+    PullCable,
     StartCalibration,
     Stop,
     AcceptResult,
@@ -393,6 +407,10 @@ pub enum Intent {
     /// The answer to "the sensor frame or the reference was measured for another cell,
     /// sensor or tool".
     AnswerMeasuredElsewhere(KeepOrDrop),
+    /// The answer to "the new sensor frame differs from the one in use".
+    AnswerFrameChange(FrameChoice),
+    /// Run on a sensor frame whose perpendicularity check said RE-MOUNT (recorded).
+    OverrideRemount,
     SetTraining(bool),
     SetObliqueCorrection(bool),
     DismissError,
@@ -416,12 +434,18 @@ pub enum Intent {
 }
 
 /// Why a calibration cannot be planned yet, with the screen that fixes it.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum PlanError {
     #[error("connect to a cell first (screen 1)")]
     NotConnected,
     #[error("commission the sensor first (screen 2)")]
     NotCommissioned,
+    /// The perpendicularity check said RE-MOUNT (its advice): the frame is not fit to measure
+    /// in.
+    #[error(
+        "the sensor failed the perpendicularity check (RE-MOUNT): {0}. Runs that measure in its frame wait until the sensor is commissioned again (screen 2), or until you override the verdict on screen 3 (recorded in the history)"
+    )]
+    Remount(String),
     #[error("calibrate the reference tool first (screen 4)")]
     NoReference,
 }
@@ -434,6 +458,8 @@ pub enum Effect {
     Worker(Command),
     /// Raise the Stop flag the running procedure watches.
     RaiseStop,
+    /// Training: cut the virtual cell's link, as a pulled cable would.
+    PullCable,
     /// Ask where to save the session, then save it.
     SaveSessionDialog,
     /// Ask which session to open, then open it.
@@ -466,8 +492,11 @@ pub struct Model {
     pub faults: InjectedFaults,
     pub commissioned: Option<Commissioned>,
     pub reference: Option<ReferenceTool>,
-    /// The TCF the robot uses now.
-    pub current_tcf: Option<Isometry3<f64>>,
+    /// The TCF the technician accepted last (Accept, or Apply). The robot's program uses it
+    /// only once it is published ([`Model::robot_tcf`]).
+    pub accepted_tcf: Option<Isometry3<f64>>,
+    /// The last TCF published to the robot's program (Apply), as reported back.
+    pub published: Option<Publication>,
     pub calibration_kind: CalibrationKind,
     pub settings: CalibrationSettings,
     pub oblique_correction: bool,
@@ -508,6 +537,10 @@ pub struct Model {
     pub connected_with: Option<CellChoice>,
     /// Waiting for keep-or-drop: the frame or reference belongs to another cell, sensor or tool.
     pub measured_elsewhere: Option<MeasuredElsewhere>,
+    /// Waiting for keep-or-replace: a new commissioning differs from the frame in use.
+    pub frame_change: Option<FrameChange>,
+    /// The technician overrode the commissioned frame's RE-MOUNT verdict: runs may use it.
+    pub remount_overridden: bool,
     /// Manual commissioning: the captured passes of A, B, C, D.
     pub manual: ManualCapture,
     pub history: HistoryScreen,
@@ -529,7 +562,8 @@ impl Model {
             faults: InjectedFaults::default(),
             commissioned: None,
             reference: None,
-            current_tcf: None,
+            accepted_tcf: None,
+            published: None,
             calibration_kind: CalibrationKind::Full,
             settings: CalibrationSettings::default(),
             oblique_correction: true,
@@ -554,21 +588,72 @@ impl Model {
             tool_change: None,
             connected_with: None,
             measured_elsewhere: None,
+            frame_change: None,
+            remount_overridden: false,
             manual: ManualCapture::default(),
             history: HistoryScreen::default(),
         }
     }
 
-    /// A new sensor frame; it invalidates the reference and the results measured in the old
-    /// one.
-    fn set_commissioned(&mut self, commissioned: Commissioned, how: &str) {
+    /// A new commissioning, with its history row (recorded now, or with the answer when it
+    /// asks). Without a frame of this sensor in use it becomes the frame; one that agrees with
+    /// the frame in use within their uncertainty replaces it and keeps the reference measured
+    /// in it; one that differs more asks keep or replace first.
+    fn offer_commissioned(
+        &mut self,
+        new: Commissioned,
+        how: &'static str,
+        record: Record,
+    ) -> Vec<Effect> {
+        let now = self.measured_now();
+        let in_use = self
+            .commissioned
+            .as_ref()
+            .filter(|old| old.measured_for.sensor_changes(&now).is_empty());
+        let Some(old) = in_use else {
+            self.set_commissioned(new, how);
+            return vec![Effect::Record(Box::new(record))];
+        };
+        let difference = new.difference_from(old);
+        if difference.beyond_uncertainty() {
+            self.log_line(format!(
+                "the new sensor frame ({how}) differs from the one in use: {}; asking whether to replace it",
+                difference.describe()
+            ));
+            self.frame_change = Some(FrameChange {
+                new,
+                how,
+                difference,
+                record: Box::new(record),
+            });
+            return Vec::new();
+        }
+        self.log_line(format!(
+            "the new sensor frame ({how}) agrees with the one in use: {}; the reference measured in it stays",
+            difference.describe()
+        ));
+        self.log_commissioned(&new, how);
+        self.commissioned = Some(new);
+        self.remount_overridden = false;
+        self.unsaved = true;
+        vec![Effect::Record(Box::new(record))]
+    }
+
+    fn log_commissioned(&mut self, commissioned: &Commissioned, how: &str) {
         self.log_line(format!(
             "commissioned ({how}): ε = {:.3}°, skew {:.3} mm, {}",
             commissioned.perpendicularity.epsilon_deg,
             commissioned.perpendicularity.skew_mm,
             commissioned.perpendicularity.advice
         ));
+    }
+
+    /// A new sensor frame; it invalidates the reference and the results measured in the old
+    /// one.
+    fn set_commissioned(&mut self, commissioned: Commissioned, how: &str) {
+        self.log_commissioned(&commissioned, how);
         self.commissioned = Some(commissioned);
+        self.remount_overridden = false;
         self.reference = None;
         self.last = None;
         self.opened_result = None;
@@ -628,6 +713,38 @@ impl Model {
         (!lines.is_empty()).then(|| lines.join(" "))
     }
 
+    /// The TCF the connected robot's program uses, as far as tcfcal knows: the last one
+    /// published to this cell, else the taught one. `None` while not connected.
+    pub fn robot_tcf(&self) -> Option<RobotTcf> {
+        let cell = self.cell.as_ref()?;
+        let site = self.site();
+        Some(match &self.published {
+            Some(p) if p.site == site => RobotTcf {
+                pose: p.tcf,
+                source: TcfSource::Published {
+                    sequence: p.sequence,
+                },
+            },
+            _ => RobotTcf {
+                pose: cell.taught_tcf,
+                source: TcfSource::Taught,
+            },
+        })
+    }
+
+    /// The accepted TCF when the robot's program does not use it (accepted, not published):
+    /// the screens, the history and the report say so wherever a verdict is.
+    pub fn accepted_not_applied(&self) -> Option<Isometry3<f64>> {
+        let accepted = self.accepted_tcf?;
+        let on_robot = match (self.robot_tcf(), &self.published) {
+            (Some(robot), _) => robot.pose,
+            // Not connected: what was last published; nothing published, not applied.
+            (None, Some(published)) => published.tcf,
+            (None, None) => return Some(accepted),
+        };
+        (!same_tcf(&accepted, &on_robot)).then_some(accepted)
+    }
+
     /// Whether the connected cell is a real (or virtual-controller) UR robot.
     pub fn on_robot(&self) -> bool {
         self.cell.as_ref().is_some_and(|c| c.robot.is_some())
@@ -674,6 +791,39 @@ impl Model {
         !matches!(self.run, RunState::Idle)
     }
 
+    /// Why `what` (opening a session, renaming, loading stations: anything that replaces what
+    /// the run in progress belongs to) must wait for the run; `None` when nothing runs.
+    pub fn run_in_the_way(&self, what: &str) -> Option<String> {
+        let doing = match &self.run {
+            RunState::Idle => return None,
+            RunState::Connecting => "the connection to the cell is being made".to_string(),
+            RunState::Running { kind, .. } => {
+                format!("the {} is running and the robot moves", kind.describe())
+            }
+        };
+        Some(format!(
+            "not now: {doing}; {what} would replace the cell, names, sensor frame or reference it belongs to. Wait for it to end, or press STOP, then try again"
+        ))
+    }
+
+    /// The RE-MOUNT verdict's advice while it stands (not overridden): the runs that measure
+    /// in the sensor frame wait for a new commissioning.
+    pub fn remount_blocks(&self) -> Option<String> {
+        let c = self.commissioned.as_ref()?;
+        (c.perpendicularity.verdict == crate::geometry::PerpendicularityVerdict::Remount
+            && !self.remount_overridden)
+            .then(|| c.perpendicularity.advice.clone())
+    }
+
+    /// Whether the sensor frame in use failed the perpendicularity check and the technician
+    /// overrode it.
+    pub fn on_overridden_frame(&self) -> bool {
+        self.remount_overridden
+            && self.commissioned.as_ref().is_some_and(|c| {
+                c.perpendicularity.verdict == crate::geometry::PerpendicularityVerdict::Remount
+            })
+    }
+
     /// What the technician should do next, in one sentence.
     pub fn next_step(&self) -> &'static str {
         if self.is_running() {
@@ -682,6 +832,8 @@ impl Model {
             "Choose the cell and press Connect."
         } else if self.commissioned.is_none() {
             "Mount the pin and commission the sensor (points A to D)."
+        } else if self.remount_blocks().is_some() {
+            "Re-mount the sensor as screen 3 says, then commission it again (screen 2)."
         } else if self.reference.is_none() {
             "Check the perpendicularity, then mount the good tool and calibrate the reference."
         } else if self.last.is_none() {
@@ -695,7 +847,11 @@ impl Model {
     pub fn screen_done(&self, screen: Screen) -> bool {
         match screen {
             Screen::Cell => self.cell.is_some(),
-            Screen::Commissioning | Screen::Perpendicularity => self.commissioned.is_some(),
+            Screen::Commissioning => self.commissioned.is_some(),
+            // A RE-MOUNT verdict is not done: the sensor must be re-aligned first.
+            Screen::Perpendicularity => {
+                self.commissioned.is_some() && self.remount_blocks().is_none()
+            }
             Screen::Reference => self.reference.is_some(),
             Screen::Calibrate => self.last.is_some(),
             Screen::Troubleshoot | Screen::History => false,
@@ -757,6 +913,9 @@ impl Model {
             .commissioned
             .as_ref()
             .ok_or(PlanError::NotCommissioned)?;
+        if let Some(advice) = self.remount_blocks() {
+            return Err(PlanError::Remount(advice));
+        }
         let mut settings = self.settings;
         settings.oblique_correction = self.oblique_correction;
         match kind {
@@ -779,7 +938,11 @@ impl Model {
                     frame: commissioned.frame,
                     wiring: cell.wiring,
                     guess: ToolGuess {
-                        flange_from_tool: self.current_tcf.unwrap_or(reference.flange_from_tool),
+                        // The TCF the robot uses: the check judges it, and the circles are
+                        // planned where it puts the tool.
+                        flange_from_tool: self
+                            .robot_tcf()
+                            .map_or(reference.flange_from_tool, |t| t.pose),
                         half_width_mm: cell.half_width_mm,
                     },
                     reference: Some(reference.flange_from_tool),
@@ -829,19 +992,37 @@ impl Model {
     /// recorded in the history.
     #[must_use = "the effects are what the shell must carry out"]
     pub fn on_event(&mut self, event: Event) -> Vec<Effect> {
-        let effects = self.record_effects(&event);
-        self.take_in(event);
+        let mut effects = self.record_effects(&event);
+        effects.extend(self.take_in(event));
         effects
     }
 
-    fn take_in(&mut self, event: Event) {
+    /// The automatic sweep's commissioning, offered as the new frame.
+    fn commissioned_by_sweep(
+        &mut self,
+        result: &crate::procedure::CommissioningResult,
+    ) -> Vec<Effect> {
+        self.run = RunState::Idle;
+        // The virtual cell's technician puts the tool back; on a robot the pin stays until
+        // the reference's tool-change prompt.
+        self.pin_on_flange = self.on_robot();
+        let record = self.commissioning_record(result, "automatic sweep", self.last_trace.clone());
+        let commissioned = Commissioned::from_result(result, self.measured_now());
+        self.offer_commissioned(commissioned, "automatic sweep", record)
+    }
+
+    fn take_in(&mut self, event: Event) -> Vec<Effect> {
         match event {
             Event::Connected(info) => {
                 self.log_line(format!("connected: {}", info.description));
                 if let Some(warning) = info.robot.as_ref().and_then(|r| r.warning.clone()) {
                     self.log_line(format!("warning: {warning}"));
                 }
-                self.current_tcf.get_or_insert(info.taught_tcf);
+                // A new virtual cell holds its taught TCF; a robot's program keeps what was
+                // published to it (the app remembers it per robot).
+                if info.robot.is_none() {
+                    self.published = None;
+                }
                 self.cell = Some(*info);
                 self.connected_with = Some(self.cell_choice.clone());
                 self.run = RunState::Idle;
@@ -874,11 +1055,35 @@ impl Model {
                 self.log_line(line.clone());
                 self.error = Some(line);
             }
-            Event::TcfPublished { sequence, tcf } => {
-                self.log_line(format!(
-                    "the robot holds the new TCF {} (publication {sequence}); its program applies it with set_tcp",
-                    crate::ur::pendant::format_pose(&tcf)
-                ));
+            Event::TcfPublished {
+                sequence,
+                tcf,
+                read_back,
+            } => {
+                let line = if !self.on_robot() {
+                    format!(
+                        "the virtual cell now holds TCF {} (publication {sequence})",
+                        crate::ur::pendant::format_pose(&tcf)
+                    )
+                } else if read_back {
+                    format!(
+                        "the robot's TCF registers hold TCF {} (publication {sequence}, read back); the technician's program applies it with set_tcp when it reads them (docs/ur-setup.md)",
+                        crate::ur::pendant::format_pose(&tcf)
+                    )
+                } else {
+                    format!(
+                        "TCF {} was written to the robot's TCF registers (publication {sequence}); this controller does not report its input registers, so it was not read back; the technician's program applies it with set_tcp when it reads them",
+                        crate::ur::pendant::format_pose(&tcf)
+                    )
+                };
+                self.log_line(line);
+                self.published = Some(Publication {
+                    tcf,
+                    sequence,
+                    read_back,
+                    site: self.site(),
+                });
+                self.unsaved = true;
             }
             Event::Samples(samples) => {
                 if let Some(last) = samples.last() {
@@ -887,17 +1092,7 @@ impl Model {
                 self.live.samples.extend(samples);
             }
             Event::Progress(steps) => self.live.steps = steps,
-            Event::Commissioned(result) => {
-                self.run = RunState::Idle;
-                // The virtual cell's technician puts the tool back; on a robot the pin stays
-                // until the reference's tool-change prompt.
-                self.pin_on_flange = self.on_robot();
-                let measured_for = self.measured_now();
-                self.set_commissioned(
-                    Commissioned::from_result(&result, measured_for),
-                    "automatic sweep",
-                );
-            }
+            Event::Commissioned(result) => return self.commissioned_by_sweep(&result),
             Event::Calibrated { result, truth } => {
                 self.run = RunState::Idle;
                 let report = CalibrationReport::new(&result);
@@ -919,7 +1114,6 @@ impl Model {
                         report: report.clone(),
                         measured_for: self.measured_now(),
                     });
-                    self.current_tcf = Some(result.flange_from_tool);
                     self.last = None;
                     self.opened_result = None;
                 } else {
@@ -929,6 +1123,7 @@ impl Model {
                         report,
                         truth,
                         accepted: false,
+                        judged_against: self.robot_tcf(),
                     });
                 }
                 self.unsaved = true;
@@ -973,9 +1168,9 @@ impl Model {
                         } else {
                             "clear again"
                         },
-                        edge.flange_mm[0],
-                        edge.flange_mm[1],
-                        edge.flange_mm[2]
+                        edge.flange.x,
+                        edge.flange.y,
+                        edge.flange.z
                     ));
                 }
                 self.jog_edges.extend(edges);
@@ -985,5 +1180,6 @@ impl Model {
             Event::Record(_) => {}
             Event::Log(line) => self.log_line(line),
         }
+        Vec::new()
     }
 }

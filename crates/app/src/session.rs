@@ -4,7 +4,9 @@
 use super::Model;
 use crate::files::trace::FrameMm;
 use crate::workflow::ReferenceTool;
-use tcfcal_job::session::{SessionError, SessionFile, StoredCommissioning, StoredReference};
+use tcfcal_job::session::{
+    SessionError, SessionFile, StoredCommissioning, StoredPublication, StoredReference,
+};
 
 impl Model {
     /// What the model keeps, as a session file.
@@ -20,6 +22,7 @@ impl Model {
                 points_mm: c.points.map(|p| [p.x, p.y, p.z]),
                 pin_detection_height_mm: c.pin_detection_height_mm,
                 measured_for: Some(c.measured_for.clone()),
+                remount_overridden: model.remount_overridden,
             }),
             reference: model.reference.as_ref().map(|r| StoredReference {
                 flange_from_tool: FrameMm::new(&r.flange_from_tool),
@@ -27,7 +30,13 @@ impl Model {
                 report: r.report.clone(),
                 measured_for: Some(r.measured_for.clone()),
             }),
-            current_tcf: model.current_tcf.as_ref().map(FrameMm::new),
+            current_tcf: model.accepted_tcf.as_ref().map(FrameMm::new),
+            published_tcf: model.published.as_ref().map(|p| StoredPublication {
+                tcf: FrameMm::new(&p.tcf),
+                sequence: p.sequence,
+                read_back: p.read_back,
+                site: p.site.clone(),
+            }),
             calibration_kind: model.calibration_kind,
             oblique_correction: model.oblique_correction,
             settings: model.settings,
@@ -61,15 +70,28 @@ impl Model {
         model.identifiers = this.identifiers.clone();
         model.faults = this.faults;
         model.commissioned = commissioned;
+        model.remount_overridden = self
+            .commissioning
+            .as_ref()
+            .is_some_and(|c| c.remount_overridden);
         model.reference = reference;
-        model.current_tcf = this.current_tcf.as_ref().map(FrameMm::pose);
+        model.accepted_tcf = this.current_tcf.as_ref().map(FrameMm::pose);
+        model.published = this.published_tcf.as_ref().map(|p| super::Publication {
+            tcf: p.tcf.pose(),
+            sequence: p.sequence,
+            read_back: p.read_back,
+            site: p.site.clone(),
+        });
         model.calibration_kind = this.calibration_kind;
         model.oblique_correction = this.oblique_correction;
         model.settings = this.settings;
         model.last = None;
         model.opened_result = this.last_result.clone();
-        // A keep-or-drop question was about what the model held before.
+        // A keep-or-drop, keep-or-replace or tool-change question was about what the model
+        // held before.
         model.measured_elsewhere = None;
+        model.frame_change = None;
+        model.tool_change = None;
         model.unsaved = false;
         Ok(())
     }

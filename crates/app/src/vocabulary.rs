@@ -109,14 +109,6 @@ impl RobotStatus {
     }
 }
 
-/// A beam edge seen while jogging: where the flange was when the beam changed.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct JogEdge {
-    pub beam: Beam,
-    pub became_blocked: bool,
-    pub flange_mm: [f64; 3],
-}
-
 /// What the worker reports.
 #[derive(Debug, Clone)]
 pub enum Event {

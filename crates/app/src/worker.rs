@@ -17,7 +17,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{self, Receiver, RecvTimeoutError, Sender};
 use std::time::{Duration, Instant};
 
-use nalgebra::Isometry3;
+use nalgebra::{Isometry3, Unit, Vector3};
 
 use super::vocabulary::{Command, Event, JogEdge, RobotCommissioning, RobotStatus};
 use super::{CellChoice, CellInfo, Identifiers, InjectedFaults, RobotInfo, RunKind, UrConnection};
@@ -34,7 +34,7 @@ use crate::signal::SensorWiring;
 use crate::sim::technician::{self, Technician};
 use crate::sim::training::{Training, TrainingCell};
 use crate::sim::{Mounted, Pacing, Scenario, SimLink, ToolFault};
-use crate::ur::UrLink;
+use crate::ur::{TcfPublication, UrLink};
 use crate::workflow::job::{Commissioning, FirstMoveCheck, Job, Watch};
 use crate::workflow::{NotRecorded, RunRecord, RunRecorder};
 
@@ -145,20 +145,27 @@ trait CellLink: RobotLink + Send {
         None
     }
 
-    /// Publishes an accepted TCF to the robot's program; its publication number.
-    fn publish_tcf(&mut self, _tcf: &Isometry3<f64>) -> Result<i32, String> {
-        Err("the virtual cell has no robot program to apply a TCF to".into())
-    }
+    /// Publishes an accepted TCF to the robot's program: its publication number and the TCF
+    /// as the robot reports it back.
+    fn publish_tcf(&mut self, tcf: &Isometry3<f64>) -> Result<TcfPublication, String>;
 }
 
 impl CellLink for TrainingCell {
     fn training(&mut self) -> Option<&mut dyn Training> {
         Some(self)
     }
+
+    fn publish_tcf(&mut self, tcf: &Isometry3<f64>) -> Result<TcfPublication, String> {
+        let sequence = TrainingCell::publish_tcf(self, tcf);
+        Ok(TcfPublication {
+            sequence,
+            read_back: Some(self.program_tcf),
+        })
+    }
 }
 
 impl CellLink for UrLink {
-    fn publish_tcf(&mut self, tcf: &Isometry3<f64>) -> Result<i32, String> {
+    fn publish_tcf(&mut self, tcf: &Isometry3<f64>) -> Result<TcfPublication, String> {
         UrLink::publish_tcf(self, tcf)
     }
 }
@@ -549,11 +556,15 @@ impl WorkerThread {
 
     fn publish_tcf(&mut self, tcf: Isometry3<f64>) {
         let outcome = match &mut self.cell {
-            Some(cell) => cell.link.publish_tcf(&tcf),
+            Some(cell) => cell.link.publish_tcf(&tcf).map(|p| Event::TcfPublished {
+                sequence: p.sequence,
+                tcf: p.read_back.unwrap_or(tcf),
+                read_back: p.read_back.is_some(),
+            }),
             None => Err("no robot is connected; connect first (screen 1)".into()),
         };
         match outcome {
-            Ok(sequence) => self.emit(Event::TcfPublished { sequence, tcf }),
+            Ok(event) => self.emit(event),
             Err(why) => self.emit(Event::PublishFailed(why)),
         }
     }
@@ -585,7 +596,7 @@ impl WorkerThread {
                             }
                         ),
                         wiring: cell.link.wiring(),
-                        taught_tcf: technician::taught_tcf(&cell.link),
+                        taught_tcf: cell.program_tcf,
                         half_width_mm: technician::half_width_guess(&cell.scenario),
                         robot: None,
                         pin: technician::pin_geometry(&cell.scenario),
@@ -641,6 +652,12 @@ impl WorkerThread {
         let id = link
             .send(jog_motion(&last.base_from_flange, motion))
             .map_err(|e| e.to_string())?;
+        // The way a step moves the flange, for telling a pass through a beam from one that
+        // went in and came back out (a turn moves no pass).
+        let moving = match motion {
+            JogMove::By(delta) => Unit::try_new(delta, 1e-9),
+            JogMove::PinAlong(_) => None,
+        };
         let mut previous = blocked(wiring, &last);
         let mut previous_at = last.base_from_flange.translation.vector;
         let mut stop_sent = false;
@@ -669,7 +686,11 @@ impl WorkerThread {
                         edges.push(JogEdge {
                             beam,
                             became_blocked: now[i],
-                            flange_mm: [edge_at.x, edge_at.y, edge_at.z],
+                            flange: edge_at.into(),
+                            moving,
+                            pin: Unit::new_normalize(
+                                sample.base_from_flange.rotation * Vector3::z(),
+                            ),
                         });
                     }
                 }
@@ -1056,6 +1077,8 @@ fn build_virtual_cell(
     link.set_tool_fault(None);
     link.mount(Mounted::Tool);
     let mut cell = TrainingCell {
+        program_tcf: technician::taught_tcf(&link),
+        publications: 0,
         link,
         technician: Technician::new(seed),
         scenario,

@@ -4,6 +4,8 @@
 //! results with. A robot has none of it: the app holds any robot link, and this beside it
 //! for the virtual cell.
 
+use nalgebra::Isometry3;
+
 use crate::geometry::Beam;
 use crate::procedure::{JogStation, PinGeometry};
 use crate::robot::{LinkError, LinkState, Motion, MotionId, RobotLink, SafetyStatus, Sample};
@@ -33,6 +35,20 @@ pub struct TrainingCell {
     pub link: SimLink,
     pub technician: Technician,
     pub scenario: Scenario,
+    /// The TCF its (imagined) robot program uses: the taught one until a TCF is applied, as
+    /// a UR robot's registers hold the last published one; and how many were applied.
+    pub program_tcf: Isometry3<f64>,
+    pub publications: i32,
+}
+
+impl TrainingCell {
+    /// Applies an accepted TCF to the cell's program, as Apply does on a robot; the
+    /// publication's number.
+    pub fn publish_tcf(&mut self, tcf: &Isometry3<f64>) -> i32 {
+        self.program_tcf = *tcf;
+        self.publications += 1;
+        self.publications
+    }
 }
 
 impl Training for TrainingCell {
