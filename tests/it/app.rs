@@ -12,6 +12,8 @@ use tcfcal::app::*;
 use tcfcal::procedure::CalibrationKind;
 use tcfcal::sim::ToolFault;
 
+mod misleads;
+
 fn fast_cell() -> CellChoice {
     CellChoice::Virtual {
         scenario: "ideal".into(),
@@ -63,6 +65,7 @@ fn carry_out(model: &mut Model, worker: &Worker, effects: Vec<Effect>) {
         match effect {
             Effect::Worker(command) => worker.send(command).expect("worker alive"),
             Effect::RaiseStop => worker.raise_stop(),
+            Effect::PullCable => worker.cut_link(),
             other => panic!("unexpected effect {other:?}"),
         }
     }
@@ -480,7 +483,7 @@ fn a_robot_moved_after_start_does_not_make_the_first_move_shown() {
 }
 
 #[test]
-fn apply_to_robot_is_refused_on_the_virtual_cell() {
+fn apply_and_the_jog_stations_are_refused_without_what_they_need() {
     let mut model = Model::new();
     assert!(model.on_intent(Intent::ApplyToRobot).is_empty());
     assert!(model.error.as_deref().unwrap_or("").contains("no result"));
@@ -668,7 +671,7 @@ fn the_job_on_the_virtual_cell_through_the_model() {
     assert!(error.axis_deg < 0.2, "{error:?}");
 
     model.on_intent(Intent::AcceptResult);
-    assert_eq!(model.current_tcf, Some(last.result.flange_from_tool));
+    assert_eq!(model.accepted_tcf, Some(last.result.flange_from_tool));
     // The report prints this calibration's own trace.
     let printed = model.report_trace().expect("the calibration's trace");
     assert_eq!(
@@ -1331,8 +1334,22 @@ fn manual_commissioning_gives_the_frame_of_the_automatic_sweep() {
         jog_to(&mut model, &worker, above);
         jog_by(&mut model, &worker, [0.0, 0.0, -2.0 * AROUND_MM]);
         jog_by(&mut model, &worker, [0.0, 0.0, 2.0 * AROUND_MM]);
-        assert!(model.on_intent(Intent::CaptureManualPass).is_empty());
+        let effects = model.on_intent(Intent::CaptureManualPass);
         assert!(model.error.is_none(), "{:?}", model.error);
+        if point == 3 {
+            // The commissioning by hand is recorded like the automatic sweep's (issue 21).
+            let [Effect::Record(record)] = effects.as_slice() else {
+                panic!("the manual commissioning is not recorded: {effects:?}");
+            };
+            assert_eq!(record.entry.kind, tcfcal::history::EntryKind::Commissioning);
+            assert!(
+                record.entry.note.starts_with("captured by hand"),
+                "{}",
+                record.entry.note
+            );
+        } else {
+            assert!(effects.is_empty(), "{effects:?}");
+        }
         // The captured point lies on the true beam line.
         let p = model
             .manual
@@ -1373,6 +1390,9 @@ fn manual_commissioning_gives_the_frame_of_the_automatic_sweep() {
         Intent::StartCommissioning,
         Duration::from_secs(120),
     );
+    // One sensor commissioned twice: the frames agree within their uncertainty, so the new
+    // one is taken without a question.
+    assert!(model.frame_change.is_none(), "{:?}", model.frame_change);
     let automatic = model.commissioned.clone().expect("the automatic frame");
     let between = (automatic.frame.origin() - manual.frame.origin()).norm();
     let epsilon_between = (automatic.frame.epsilon_rad - manual.frame.epsilon_rad)
@@ -1640,7 +1660,13 @@ fn the_preview_is_the_path_the_robot_then_takes_for_a_tilted_and_an_offset_tcf()
     let tilted = reference * Isometry3::rotation(nalgebra::Vector3::x() * 2f64.to_radians());
     let offset = Isometry3::translation(2.0, -1.5, 0.0) * reference;
     for (what, tcf) in [("tilted 2°", tilted), ("offset 2.5 mm", offset)] {
-        model.current_tcf = Some(tcf);
+        // The robot's program holds it (as after Apply): the circles are planned for it.
+        model.published = Some(Publication {
+            tcf,
+            sequence: 1,
+            read_back: true,
+            site: model.site(),
+        });
         let drawn = tcfcal::ui::plots::preview_paths(&model, &model.preview());
         assert_eq!(
             drawn.len(),

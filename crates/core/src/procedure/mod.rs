@@ -20,12 +20,13 @@ pub mod sensor_body;
 pub mod stations_check;
 mod stop;
 
+pub use calibration::analysis::POSE_NOISE_FLOOR_MM;
 pub use calibration::{
     CalibrationKind, CalibrationPlan, CalibrationResult, CalibrationSettings, CircleSummary,
     EstimateSummary, Estimator, ToolGuess, preview_circles, role_name,
 };
 pub use commissioning::{
-    CommissioningPlan, CommissioningResult, CommissioningSettings, EdgeCapture, jog_sweeps,
+    CommissioningPlan, CommissioningResult, CommissioningSettings, EdgeCapture,
     pin_pointing,
 };
 pub use drive::{RunView, drive, run_plan};
