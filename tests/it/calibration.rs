@@ -15,7 +15,7 @@ use tcfcal::procedure::{
 };
 use tcfcal::robot::{LinkError, LinkState, Motion, MotionId, RobotLink, Sample};
 use tcfcal::sim::{Chatter, Scenario, SimLink, ToolFault};
-use tcfcal::workflow::repeat::repeat_study;
+use tcfcal::workflow::job::repeat_study;
 use tcfcal::workflow::virtual_cell::{VirtualCell, tool_guard};
 
 /// Commissioned cells, made once per scenario and cloned by each test.

@@ -670,10 +670,12 @@ impl CommissioningPlan {
 
     /// Where the pin's height search goes at `frame`'s origin.
     fn pin_search(&self, frame: &SensorFrame) -> PinSearch {
-        let rotation = {
-            let down = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
-            frame.base_from_sensor.rotation * down
-        };
+        // The pin along the frame's z axis, tip down, reached by the least turn from the
+        // attitude of the last point's sweeps: only the pin's axis matters to the search, so
+        // the flange keeps the yaw the technician jogged it with instead of taking the frame's
+        // (which added the yaw difference to the 90° turn from horizontal, past the guard's
+        // 95° limit on some jogs).
+        let rotation = pin_pointing(&self.vertical(JogPoint::D), &-frame.z_axis().into_inner());
         let tip = Vector3::new(0.0, 0.0, self.pin.length_mm);
         let at_height = |h: f64| {
             let flange = frame.base_from_sensor * Point3::new(0.0, 0.0, h) - rotation * tip;

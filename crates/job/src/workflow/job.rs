@@ -499,3 +499,9 @@ pub fn unrecorded<R>(
         source,
     })
 }
+
+/// Runs the same calibration `runs` times without touching the tool (the job's study, with
+/// nobody watching or recording).
+pub fn repeat_study(link: &mut dyn RobotLink, plan: &CalibrationPlan, runs: usize) -> RepeatStudy {
+    unrecorded(link, "", |job| job.repeat_study(plan, runs, |_| {})).study
+}

@@ -5,8 +5,7 @@
 use nalgebra::Point3;
 
 use crate::geometry::repeatability_mm;
-use crate::procedure::{CalibrationPlan, CalibrationResult, ProcedureError};
-use crate::robot::RobotLink;
+use crate::procedure::{CalibrationResult, ProcedureError};
 
 /// What a repeat study found.
 #[derive(Debug, Clone, PartialEq)]
@@ -21,12 +20,6 @@ pub struct RepeatStudy {
 /// The most calibrations one repeat study runs: enough for any statistic of one tool state
 /// (a thousand take about an hour on a robot), few enough to keep every result in memory.
 pub const MAX_RUNS: usize = 1000;
-
-/// Runs the same calibration `runs` times without touching the tool (the job's study, with
-/// nobody watching or recording).
-pub fn repeat_study(link: &mut dyn RobotLink, plan: &CalibrationPlan, runs: usize) -> RepeatStudy {
-    super::job::unrecorded(link, "", |job| job.repeat_study(plan, runs, |_| {})).study
-}
 
 impl RepeatStudy {
     /// The repeatability of calibrations of one tool state, from their results.
