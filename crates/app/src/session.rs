@@ -70,7 +70,7 @@ impl Model {
         model.identifiers = this.identifiers.clone();
         model.faults = this.faults;
         model.commissioned = commissioned;
-        model.remount_overridden = self
+        model.remount_overridden = this
             .commissioning
             .as_ref()
             .is_some_and(|c| c.remount_overridden);

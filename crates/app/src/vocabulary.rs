@@ -6,7 +6,7 @@ use nalgebra::Isometry3;
 
 use super::{CellChoice, CellInfo, Identifiers, InjectedFaults, RunKind, UrConnection};
 use crate::files::trace::TraceFile;
-use crate::geometry::Beam;
+use crate::procedure::jog::JogEdge;
 use crate::procedure::sensor_body::SensorBody;
 use crate::procedure::{
     CalibrationPlan, CalibrationResult, CommissioningResult, JogStation, PinGeometry,
@@ -120,10 +120,13 @@ pub enum Event {
         blocked: [bool; 2],
         status: RobotStatus,
     },
-    /// The robot holds the accepted TCF for its program.
+    /// The accepted TCF was published for the robot's program: its number and the TCF as the
+    /// robot's registers report it back (`read_back`; else as written, on a controller that
+    /// does not report its input registers), or as the virtual cell now holds it.
     TcfPublished {
         sequence: i32,
         tcf: Isometry3<f64>,
+        read_back: bool,
     },
     PublishFailed(String),
     Samples(Vec<LiveSample>),

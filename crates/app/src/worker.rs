@@ -19,7 +19,8 @@ use std::time::{Duration, Instant};
 
 use nalgebra::{Isometry3, Unit, Vector3};
 
-use super::vocabulary::{Command, Event, JogEdge, RobotCommissioning, RobotStatus};
+use super::vocabulary::{Command, Event, RobotCommissioning, RobotStatus};
+use crate::procedure::jog::JogEdge;
 use super::{CellChoice, CellInfo, Identifiers, InjectedFaults, RobotInfo, RunKind, UrConnection};
 use crate::files::trace::TraceFile;
 use crate::geometry::Beam;

@@ -309,9 +309,9 @@ fn a_remount_verdict_blocks_the_runs_until_commissioned_again_or_overridden() {
     );
 
     // The session keeps the override.
-    let file = tcfcal::session::SessionFile::from_model(&model);
+    let file = model.session_file();
     let mut reopened = Model::new();
-    file.apply_to(&mut reopened, "test").expect("opens");
+    reopened.apply_session(&file, "test").expect("opens");
     assert!(reopened.remount_blocks().is_none());
 }
 
@@ -340,7 +340,7 @@ fn nothing_replaces_what_a_running_run_belongs_to() {
         "{why}"
     );
     // A dialog answered after the run started opens nothing either.
-    let other = tcfcal::session::SessionFile::from_model(&Model::new());
+    let other = Model::new().session_file();
     let effects = model.on_shell_event(ShellEvent::SessionRead {
         file: Box::new(other),
         source: "other.tcfcal.json".into(),
@@ -489,7 +489,7 @@ fn verdicts_judge_the_tcf_the_robot_holds_not_one_only_accepted() {
     );
     assert!(row.entry.note.contains("NOT APPLIED"), "{}", row.entry.note);
     // The session and its report say it too.
-    let session = tcfcal::session::SessionFile::from_model(&model);
+    let session = model.session_file();
     let report = tcfcal::report::ReportInput::from_session(&session, None, "test").expect("report");
     assert!(report.tcf.not_applied);
 }
