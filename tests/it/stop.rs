@@ -167,7 +167,7 @@ fn stop_behind_the_close_dialog_stops_the_sweep() {
 }
 
 #[test]
-fn stop_behind_the_discard_dialog_stops_the_jog() {
+fn opening_a_session_mid_jog_is_refused_and_stop_still_stops_the_jog() {
     let mut harness = connected();
     let ctx = harness.ctx.clone();
     // A long jog straight up, clear of the sensor: 10 mm at the jog speed takes 2 s.
@@ -180,17 +180,22 @@ fn stop_behind_the_discard_dialog_stops_the_jog() {
         },
     );
     step_until(&mut harness, Duration::from_secs(30), moving);
-    // Opening a session with unsaved changes asks first, in a modal dialog.
+    // With unsaved changes, opening a session asked "discard?" in a modal dialog; while the
+    // robot moves no session may replace the one it runs with (issue 21): the button is
+    // greyed out and the intent (Ctrl+O, the menu) is refused with why, no dialog.
     assert!(harness.state().model.unsaved);
     harness.get_by_label("Open session...").click();
+    harness.state_mut().apply(&ctx, Intent::OpenSession);
     harness.run_steps(4);
     assert!(
         harness
             .query_all_by_label_contains("Discard and open")
             .next()
-            .is_some(),
-        "no question before opening"
+            .is_none(),
+        "a question about opening while the robot moves"
     );
+    let refused = harness.state().model.error.clone().unwrap_or_default();
+    assert!(refused.contains("not now"), "{refused}");
     stop_and_check(&mut harness);
 }
 

@@ -236,6 +236,9 @@ fn the_whole_job_through_the_window() {
     assert!(harness.query_by_label_contains(before).is_none());
 
     // Export the result as JSON.
+    // Below the verdict's notes at 1024 x 700: scrolled to, as the technician does.
+    harness.get_by_label("Export result (JSON)").scroll_to_me();
+    harness.run();
     harness.get_by_label("Export result (JSON)").click();
     harness.run();
     let text = std::fs::read_to_string(&export).expect("the exported result");

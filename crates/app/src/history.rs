@@ -3,9 +3,9 @@
 
 use super::{Effect, Event, Model};
 use crate::files::trace::TraceFile;
-use tcfcal_history::{Entry, EntryKind, TraceState};
 use crate::procedure::CommissioningResult;
 use crate::workflow::record::RunOutcome;
+use tcfcal_history::{Entry, EntryKind, TraceState};
 
 /// A run for the shell to record: the entry (the shell stamps the time) and its trace.
 #[derive(Debug, Clone, PartialEq)]

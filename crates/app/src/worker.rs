@@ -20,10 +20,10 @@ use std::time::{Duration, Instant};
 use nalgebra::{Isometry3, Unit, Vector3};
 
 use super::vocabulary::{Command, Event, RobotCommissioning, RobotStatus};
-use crate::procedure::jog::JogEdge;
 use super::{CellChoice, CellInfo, Identifiers, InjectedFaults, RobotInfo, RunKind, UrConnection};
 use crate::files::trace::TraceFile;
 use crate::geometry::Beam;
+use crate::procedure::jog::JogEdge;
 use crate::procedure::jog::{JogMove, jog_motion};
 use crate::procedure::sensor_body::SensorBody;
 use crate::procedure::{CalibrationPlan, RunStop, RunView, StopLatch};

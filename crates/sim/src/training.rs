@@ -21,7 +21,12 @@ pub trait Training {
     fn set_tool_fault(&mut self, fault: Option<ToolFault>);
     /// Dirty lenses on the X and Y receivers, the Y beam turned in its plane (the sensor
     /// knocked), degrees (0: aligned), and the safety system's state the trainer picked.
-    fn set_cell_faults(&mut self, dirty_lens: [bool; 2], y_beam_turned_deg: f64, safety: SafetyStatus);
+    fn set_cell_faults(
+        &mut self,
+        dirty_lens: [bool; 2],
+        y_beam_turned_deg: f64,
+        safety: SafetyStatus,
+    );
     /// The truth about the cell (never for the estimators).
     fn ground_truth(&self) -> GroundTruth;
     /// The trainer pulls the cable: from now on every call fails as a lost link.
@@ -60,7 +65,12 @@ impl Training for TrainingCell {
         self.link.set_tool_fault(fault);
     }
 
-    fn set_cell_faults(&mut self, dirty_lens: [bool; 2], y_beam_turned_deg: f64, safety: SafetyStatus) {
+    fn set_cell_faults(
+        &mut self,
+        dirty_lens: [bool; 2],
+        y_beam_turned_deg: f64,
+        safety: SafetyStatus,
+    ) {
         // Only a change acts: a protective stop the cell raised itself stays until the
         // trainer picks a state.
         if self.link.safety_status() != safety {

@@ -240,8 +240,7 @@ impl VirtualCell {
         }
         let before = out.len();
         self.link.poll(out)?;
-        for i in before..out.len() {
-            let sample = out[i];
+        for &sample in &out[before..] {
             self.follow_joints(&sample);
             if self.recent.len() == RECENT {
                 self.recent.pop_front();

@@ -203,7 +203,9 @@ fn local_control_refuses_remote_commands_and_the_link_says_so() {
         a.secondary.port(),
         a.primary.port(),
     );
-    let err = UrLink::connect("127.0.0.1", &o).err().expect("refused");
+    let Err(err) = UrLink::connect("127.0.0.1", &o) else {
+        panic!("refused")
+    };
     assert!(err.to_string().contains("not in remote control"), "{err}");
 }
 

@@ -26,8 +26,7 @@ pub use calibration::{
     EstimateSummary, Estimator, ToolGuess, preview_circles, role_name,
 };
 pub use commissioning::{
-    CommissioningPlan, CommissioningResult, CommissioningSettings, EdgeCapture,
-    pin_pointing,
+    CommissioningPlan, CommissioningResult, CommissioningSettings, EdgeCapture, pin_pointing,
 };
 pub use drive::{RunView, drive, run_plan};
 pub use guard::{GUARD_MAX_ACCEL_MM_S2, GuardRefusal, MotionGuard};

@@ -5,11 +5,11 @@
 
 use nalgebra::Isometry3;
 
-use crate::ur::UrOptions;
-use crate::ur::pendant;
 use crate::procedure::sensor_body::SensorBody;
 use crate::procedure::{JogStation, PinGeometry};
 use crate::signal::SensorWiring;
+use crate::ur::UrOptions;
+use crate::ur::pendant;
 
 /// The UR robot form as typed (kept in the session, so it is text where the user types text).
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]

@@ -237,6 +237,7 @@ impl VirtualCell {
 
     /// Applies `fault` to the tool and runs a repeat study of `runs` calibrations of `kind`
     /// from the TCF `current`, recorded by `recorder` under `ids` as one study.
+    #[allow(clippy::too_many_arguments)] // recalibrate's arguments, with the count and progress
     pub fn repeat_study(
         &mut self,
         fault: Option<ToolFault>,

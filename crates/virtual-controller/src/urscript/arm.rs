@@ -19,8 +19,8 @@ use super::call::{
 };
 use super::motion::{iso_mm, pose_m};
 use super::value::Value;
-use crate::robot::{LinearPath, MotionId};
 use crate::kinematics::{self, Joints, within_limits};
+use crate::robot::{LinearPath, MotionId};
 
 /// A motion built-in that needs the arm's kinematics.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

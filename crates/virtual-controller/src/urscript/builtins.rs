@@ -17,11 +17,11 @@
 use nalgebra::Isometry3;
 
 use super::arm::{self, ArmBuiltin};
-use super::motion::{iso_m, iso_mm, pose_m, pose_of};
 use super::call::{
     Ctx, MAX_MESSAGES, Outcome, Param, ParamDefault, RobotState, Wait, boolean, finite, float, int,
     number, opt, pose, positive, register, req, rounded, string, type_error, vector,
 };
+use super::motion::{iso_m, iso_mm, pose_m, pose_of};
 use super::value::{self, Value};
 use super::{Fault, Watchdog, WatchdogAction};
 

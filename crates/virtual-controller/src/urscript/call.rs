@@ -232,4 +232,3 @@ pub fn float(name: &str, x: f64) -> Result<Outcome, Fault> {
         Err(format!("runtime error: `{name}` gives {x}"))
     }
 }
-
