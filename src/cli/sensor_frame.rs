@@ -24,6 +24,13 @@ pub struct Args {
 }
 
 pub fn run(args: &Args) -> Result<(), Failure> {
+    use crate::procedure::plausible as p;
+    p::DELTA_E_MM
+        .check_named("--tolerance-mm", args.tolerance_mm)
+        .map_err(Failure::BadInput)?;
+    p::OFFSET_RANGE_MM
+        .check_named("--offset-range-mm", args.offset_range_mm)
+        .map_err(Failure::BadInput)?;
     let jog_points = JogPoints::read(&args.file).map_err(|e| Failure::BadInput(e.to_string()))?;
     let file = args.file.display();
     let points = jog_points

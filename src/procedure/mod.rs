@@ -13,6 +13,7 @@ mod commissioning;
 mod drive;
 mod guard;
 pub mod jog;
+pub mod plausible;
 mod recording;
 mod runner;
 pub mod sensor_body;
@@ -143,7 +144,7 @@ pub enum ProcedureError {
     )]
     MotionTimeout { purpose: String, limit_s: f64 },
     #[error(
-        "the {beam} beam reads blocked with the tool at rest away from it: clean the lenses, check the beam's alignment and that nothing is in the beam"
+        "the {beam} beam reads blocked with the tool at rest away from it: clean the lenses, check the beam's alignment and that nothing is in the beam; if it reads blocked whenever the beam is free, the polarity (active low or high) in the robot setup is the wrong way round"
     )]
     BeamBlockedAtRest { beam: crate::geometry::Beam },
     #[error(
@@ -151,6 +152,23 @@ pub enum ProcedureError {
     )]
     NoCut {
         beam: crate::geometry::Beam,
+        purpose: String,
+    },
+    /// The beam read blocked with the pin beside it and clear while the pin crossed it: the
+    /// reading is the wrong way round, most likely receivers that drive their input high when
+    /// blocked set up as active low (or the reverse).
+    #[error(
+        "the {beam} beam's input {input} read blocked with the pin beside the beam and clear as \
+         it crossed, during {purpose:?}: the polarity is the wrong way round; the receivers \
+         probably drive their inputs {} when blocked: set active {} in the robot setup{}",
+        if *active_low { "high" } else { "low" },
+        if *active_low { "high" } else { "low" },
+        if *active_low { " (--active-high)" } else { " (without --active-high)" }
+    )]
+    PolarityInverted {
+        beam: crate::geometry::Beam,
+        input: u8,
+        active_low: bool,
         purpose: String,
     },
     /// The beam's input did not change once during a sweep meant to cross it: most likely

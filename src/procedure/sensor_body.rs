@@ -119,19 +119,30 @@ impl BodyBox {
 }
 
 impl SensorBody {
-    /// Checks the sizes: finite, positive and at most 1 m.
+    /// Checks the sizes against their plausible ranges (`procedure::plausible`).
     pub fn check(&self) -> Result<(), String> {
-        for (name, v) in [
-            ("heads from the crossing", self.heads_from_crossing_mm),
-            ("head size", self.head_size_mm),
-            ("heads above the beams", self.heads_above_beams_mm),
-            ("free depth under the beams", self.free_depth_mm),
+        use crate::procedure::plausible as p;
+        for (name, v, range) in [
+            (
+                "heads from the crossing",
+                self.heads_from_crossing_mm,
+                p::HEADS_FROM_CROSSING_MM,
+            ),
+            ("head size", self.head_size_mm, p::HEAD_SIZE_MM),
+            (
+                "heads above the beams",
+                self.heads_above_beams_mm,
+                p::HEADS_ABOVE_BEAMS_MM,
+            ),
+            (
+                "free depth under the beams",
+                self.free_depth_mm,
+                p::FREE_DEPTH_MM,
+            ),
         ] {
-            if !(v.is_finite() && v > 0.0 && v <= 1000.0) {
-                return Err(format!(
-                    "sensor housing: {name} is {v} mm; it must be a size in mm between 0 and 1000 (from the sensor's drawing)"
-                ));
-            }
+            range.check(v).map_err(|why| {
+                format!("sensor housing: {name}: {why} (from the sensor's drawing)")
+            })?;
         }
         Ok(())
     }

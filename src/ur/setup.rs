@@ -5,6 +5,7 @@
 
 use nalgebra::Isometry3;
 
+use crate::procedure::plausible;
 use crate::procedure::sensor_body::SensorBody;
 use crate::procedure::{JogStation, PinGeometry};
 use crate::signal::SensorWiring;
@@ -69,10 +70,10 @@ impl Default for UrSetup {
 }
 
 /// A taught TCP farther from the flange than this is metres or a typing error, mm.
-pub const MAX_TCF_MM: f64 = 2000.0;
+pub const MAX_TCF_MM: f64 = plausible::TCP_FROM_FLANGE_MM.max;
 /// A taught TCP nearer the flange than this is metres typed as mm (0.18 for 180 mm): a tool
 /// whose tip the beams cut sticks out further, mm.
-pub const MIN_TCF_MM: f64 = 5.0;
+pub const MIN_TCF_MM: f64 = plausible::TCP_FROM_FLANGE_MM.min;
 
 /// The highest input bit a beam may be wired to (configurable inputs CI7).
 pub const MAX_INPUT_BIT: u8 = crate::signal::MAX_INPUT_BIT;
@@ -187,23 +188,31 @@ impl UrSetup {
                  the position is in mm, not m (the pendant shows mm: e.g. 0,0,150,0,0,0)"
             ));
         }
-        for (name, value, max) in [
-            ("Tool diameter", self.tool_diameter_mm, 100.0),
-            ("Pin diameter", self.pin_diameter_mm, 50.0),
-            ("Pin length", self.pin_length_mm, 1000.0),
+        for (name, value, range) in [
+            (
+                "Tool diameter",
+                self.tool_diameter_mm,
+                plausible::TOOL_DIAMETER_MM,
+            ),
+            (
+                "Pin diameter",
+                self.pin_diameter_mm,
+                plausible::PIN_DIAMETER_MM,
+            ),
+            ("Pin length", self.pin_length_mm, plausible::PIN_LENGTH_MM),
         ] {
-            if !(value.is_finite() && value > 0.0 && value <= max) {
-                return Err(format!(
-                    "{name}: {value} mm is not a size between 0 and {max} mm; measure it with a caliper"
-                ));
-            }
+            range.check(value).map_err(|why| {
+                let advice = if why.looks_like_metres() {
+                    ""
+                } else {
+                    "; measure it with a caliper"
+                };
+                format!("{name}: {why}{advice}")
+            })?;
         }
-        if !(self.watchdog_ms.is_finite() && (20.0..=1000.0).contains(&self.watchdog_ms)) {
-            return Err(format!(
-                "Watchdog: {} ms is outside 20 to 1000 ms; 100 ms is right for a direct cable",
-                self.watchdog_ms
-            ));
-        }
+        plausible::WATCHDOG_MS
+            .check(self.watchdog_ms)
+            .map_err(|why| format!("Watchdog: {why}; 100 ms is right for a direct cable"))?;
         self.sensor_body.check()?;
         let mut options = UrOptions::with_ports(
             self.rtde_port,

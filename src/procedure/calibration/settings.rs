@@ -183,46 +183,114 @@ impl Default for CalibrationSettings {
 }
 
 impl CalibrationSettings {
-    /// Checks every number as a form would: speeds, accelerations, radii, turns, steps and
-    /// tolerances positive, the rest finite. The error names the field.
+    /// Checks every number against its plausible range (`procedure::plausible`), as every
+    /// file and form is checked; the error names the field (`settings.tolerance_mm: ...`).
     pub fn check(&self) -> Result<(), String> {
-        for (name, value) in [
-            ("locate_speed_mm_s", self.locate_speed_mm_s),
-            ("fine_speed_mm_s", self.fine_speed_mm_s),
-            ("check_speed_mm_s", self.check_speed_mm_s),
-            ("fine_min_turns", self.fine_min_turns),
-            ("circle_accel_mm_s2", self.circle_accel_mm_s2),
-            ("search_radius_mm", self.search_radius_mm),
-            ("predicted_radius_mm", self.predicted_radius_mm),
-            ("fine_radius_mm", self.fine_radius_mm),
-            ("height_step_mm", self.height_step_mm),
-            ("transfer_speed_mm_s", self.transfer_speed_mm_s),
-            ("transfer_accel_mm_s2", self.transfer_accel_mm_s2),
-            ("search_fast_mm_s", self.search_fast_mm_s),
-            ("search_slow_mm_s", self.search_slow_mm_s),
-            ("tolerance_mm", self.tolerance_mm),
-            ("tolerance_deg", self.tolerance_deg),
-            ("reference_match_mm", self.reference_match_mm),
-            ("reference_match_deg", self.reference_match_deg),
-            ("refine_above_sigma_mm", self.refine_above_sigma_mm),
-            ("max_normalized_residual", self.max_normalized_residual),
-            ("max_position_sigma_mm", self.max_position_sigma_mm),
+        use crate::procedure::plausible as p;
+        for (name, value, range) in [
+            (
+                "locate_speed_mm_s",
+                self.locate_speed_mm_s,
+                p::MEASURING_SPEED_MM_S,
+            ),
+            (
+                "fine_speed_mm_s",
+                self.fine_speed_mm_s,
+                p::MEASURING_SPEED_MM_S,
+            ),
+            (
+                "check_speed_mm_s",
+                self.check_speed_mm_s,
+                p::MEASURING_SPEED_MM_S,
+            ),
+            ("fine_min_turns", self.fine_min_turns, p::TURNS),
+            (
+                "circle_accel_mm_s2",
+                self.circle_accel_mm_s2,
+                p::ACCEL_MM_S2,
+            ),
+            (
+                "search_radius_mm",
+                self.search_radius_mm,
+                p::CIRCLE_RADIUS_MM,
+            ),
+            (
+                "predicted_radius_mm",
+                self.predicted_radius_mm,
+                p::CIRCLE_RADIUS_MM,
+            ),
+            ("fine_radius_mm", self.fine_radius_mm, p::CIRCLE_RADIUS_MM),
+            (
+                "first_height_mm",
+                self.first_height_mm,
+                p::HEIGHT_ON_TOOL_MM,
+            ),
+            ("height_step_mm", self.height_step_mm, p::HEIGHT_ON_TOOL_MM),
+            (
+                "transfer_speed_mm_s",
+                self.transfer_speed_mm_s,
+                p::TRANSFER_SPEED_MM_S,
+            ),
+            (
+                "transfer_accel_mm_s2",
+                self.transfer_accel_mm_s2,
+                p::ACCEL_MM_S2,
+            ),
+            (
+                "search_fast_mm_s",
+                self.search_fast_mm_s,
+                p::MEASURING_SPEED_MM_S,
+            ),
+            (
+                "search_slow_mm_s",
+                self.search_slow_mm_s,
+                p::MEASURING_SPEED_MM_S,
+            ),
+            (
+                "search_start_below_mm",
+                self.search_start_below_mm,
+                p::SEARCH_BELOW_MM,
+            ),
+            ("tolerance_mm", self.tolerance_mm, p::TOLERANCE_MM),
+            ("tolerance_deg", self.tolerance_deg, p::TOLERANCE_DEG),
+            (
+                "reference_match_mm",
+                self.reference_match_mm,
+                p::TOLERANCE_MM,
+            ),
+            (
+                "reference_match_deg",
+                self.reference_match_deg,
+                p::TOLERANCE_DEG,
+            ),
+            (
+                "refine_above_sigma_mm",
+                self.refine_above_sigma_mm,
+                p::SIGMA_MM,
+            ),
+            (
+                "max_normalized_residual",
+                self.max_normalized_residual,
+                p::NORMALIZED_RESIDUAL,
+            ),
+            (
+                "max_position_sigma_mm",
+                self.max_position_sigma_mm,
+                p::SIGMA_MM,
+            ),
         ] {
-            if !(value.is_finite() && value > 0.0) {
-                return Err(format!(
-                    "settings.{name} is {value}; it must be a positive number"
-                ));
-            }
+            range.check_named(&format!("settings.{name}"), value)?;
         }
-        for (name, value) in [
-            ("first_height_mm", self.first_height_mm),
-            ("search_start_below_mm", self.search_start_below_mm),
+        for (name, value, range) in [
+            ("search_retries", self.search_retries, p::SEARCH_RETRIES),
+            (
+                "reference_height_passes",
+                self.reference_height_passes,
+                p::HEIGHT_PASSES,
+            ),
+            ("height_passes", self.height_passes, p::HEIGHT_PASSES),
         ] {
-            if !value.is_finite() {
-                return Err(format!(
-                    "settings.{name} is {value}; it must be a finite number"
-                ));
-            }
+            range.check_count(&format!("settings.{name}"), u64::from(value))?;
         }
         Ok(())
     }
