@@ -45,6 +45,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
     }
     crate::files::refuse_output_over_input("--out", &args.out, &inputs)
         .map_err(Failure::BadInput)?;
+    crate::files::check_output("--out", &args.out).map_err(Failure::BadInput)?;
     let session = SessionFile::read(&args.session).map_err(|e| Failure::BadInput(e.to_string()))?;
     let trace = match &args.trace {
         Some(path) => Some(TraceFile::read(path).map_err(|e| Failure::BadInput(e.to_string()))?),
@@ -54,7 +55,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         .map_err(|e| Failure::BadInput(e.to_string()))?;
     let history = match (&args.db, args.no_history) {
         (_, true) => None,
-        (Some(path), false) if !path.is_file() => {
+        (Some(path), false) if !path.exists() => {
             return Err(Failure::BadInput(format!(
                 "no history at {}: give the history file the runs were recorded in, or --no-history",
                 path.display()

@@ -16,13 +16,14 @@ pub fn without_bom(text: &str) -> &str {
     text.strip_prefix(BOM).unwrap_or(text)
 }
 
-/// Reads a text file, skipping a byte-order mark; a file that is not UTF-8 says so.
+/// The largest JSON file tcfcal reads, bytes: far more than the trace of the longest run.
+pub const MAX_JSON_BYTES: u64 = 512 << 20;
+
+/// Reads a text file (a regular file, at most [`MAX_JSON_BYTES`]: see
+/// [`super::read_input`]), skipping a byte-order mark; a file that is not UTF-8 says so.
 pub fn read_text(path: &std::path::Path) -> Result<String, super::FileError> {
     let shown = path.display().to_string();
-    let bytes = std::fs::read(path).map_err(|source| super::FileError::Read {
-        path: shown.clone(),
-        source,
-    })?;
+    let bytes = super::read_input(path, "tcfcal file", MAX_JSON_BYTES)?;
     let text = String::from_utf8(bytes).map_err(|e| super::FileError::Syntax {
         path: shown,
         message: format!(

@@ -501,7 +501,9 @@ impl HistoryDb {
     /// backup). A missing path, a damaged file, a foreign or newer one are refused.
     pub fn open_read_only(path: &Path) -> Result<Self, HistoryError> {
         let shown = path.display().to_string();
-        if !path.is_file() {
+        // Something that is there but no file (a named pipe, a folder) is named by the header
+        // check, not called missing.
+        if !path.exists() {
             return Err(HistoryError::Missing { path: shown });
         }
         schema::check_header(path)?;

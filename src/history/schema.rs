@@ -58,13 +58,30 @@ pub fn latest_version() -> i64 {
 /// header: SQLite itself would only notice at the first query.
 pub fn check_header(path: &Path) -> Result<(), HistoryError> {
     let shown = path.display().to_string();
-    let mut file = match std::fs::File::open(path) {
+    // Not `File::open`: a named pipe given as the history would block it for ever.
+    let mut file = match crate::files::open_input(path) {
         Ok(file) => file,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
-        Err(source) => {
+        Err(crate::files::FileError::Read { source, .. })
+            if source.kind() == std::io::ErrorKind::NotFound =>
+        {
+            return Ok(());
+        }
+        Err(crate::files::FileError::Read { source, .. }) => {
             return Err(HistoryError::Io {
                 path: shown,
                 source,
+            });
+        }
+        Err(crate::files::FileError::NotAFile { kind, .. }) => {
+            return Err(HistoryError::Foreign {
+                path: shown,
+                why: format!("it is {kind}, not a file"),
+            });
+        }
+        Err(other) => {
+            return Err(HistoryError::Io {
+                path: shown,
+                source: std::io::Error::other(other.to_string()),
             });
         }
     };

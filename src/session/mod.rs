@@ -34,6 +34,9 @@ pub enum SessionError {
     Content { path: String, message: String },
     #[error(transparent)]
     Write(#[from] crate::files::FileError),
+    /// Not a regular file (a named pipe, a folder) or far too large to be a session.
+    #[error(transparent)]
+    Input(crate::files::FileError),
 }
 
 /// The commissioned sensor as stored: the four points and the pin's detection heights.
@@ -195,6 +198,8 @@ impl SessionFile {
     pub fn read(path: &Path) -> Result<Self, SessionError> {
         let text = crate::files::json::read_text(path).map_err(|e| match e {
             crate::files::FileError::Read { path, source } => SessionError::Read { path, source },
+            e @ (crate::files::FileError::NotAFile { .. }
+            | crate::files::FileError::TooLarge { .. }) => SessionError::Input(e),
             other => SessionError::Foreign {
                 path: path.display().to_string(),
                 message: other.to_string(),
