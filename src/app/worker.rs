@@ -554,7 +554,7 @@ impl WorkerThread {
             }
         };
         let info = CellInfo {
-            description: format!("UR robot at {host}, {model}, {polyscope_version}"),
+            description: format!("UR robot at {host}: {}", link.identity()),
             wiring: connection.wiring,
             taught_tcf: connection.taught_tcf,
             half_width_mm: connection.half_width_mm,

@@ -119,6 +119,25 @@ pub fn run(host: &str, args: &super::calibrate::Args, r: &RobotArgs) -> Result<(
         .map_err(|e| Failure::BadInput(e.to_string()))?;
     crate::procedure::stations_check::check_stations(&stations)
         .map_err(|why| Failure::BadInput(format!("{}: {why}", stations_path.display())))?;
+    // The numbers typed on the command line, named by their options (the form names its
+    // fields the same way through `UrSetup::validate`, which checks them again).
+    {
+        use crate::procedure::plausible as p;
+        for (option, value, range) in [
+            ("--pin-diameter-mm", r.pin_diameter_mm, p::PIN_DIAMETER_MM),
+            ("--pin-length-mm", r.pin_length_mm, p::PIN_LENGTH_MM),
+            (
+                "--tool-diameter-mm",
+                r.tool_diameter_mm,
+                p::TOOL_DIAMETER_MM,
+            ),
+            ("--watchdog-ms", r.watchdog_ms, p::WATCHDOG_MS),
+        ] {
+            range
+                .check_named(option, value)
+                .map_err(Failure::BadInput)?;
+        }
+    }
     let taught_tcf = r.taught_tcf.clone().ok_or_else(|| {
         Failure::BadInput(
             "--robot needs --taught-tcf x,y,z,rx,ry,rz: the TCF the program was taught with".into(),
@@ -155,9 +174,14 @@ pub fn run(host: &str, args: &super::calibrate::Args, r: &RobotArgs) -> Result<(
         .history
         .recorder([&format!("robot {host}"), "sensor", "tool"])?;
     let ids = recorder.ids.clone();
-    let mut link =
-        UrLink::connect(host, &options).map_err(|e| Failure::Procedure(e.to_string()))?;
-    let controller_version = format!("{:?}", link.controller_version());
+    let mut link = UrLink::connect(host, &options).map_err(|e| match e {
+        // Ports of two controllers: the options are wrong, nothing ran.
+        e @ crate::ur::UrError::NotOneController { .. } => Failure::BadInput(e.to_string()),
+        e => Failure::Procedure(e.to_string()),
+    })?;
+    let controller_version = link.identity().version.to_string();
+    // Which robot this is, before anything moves: every port agreed on it.
+    eprintln!("tcfcal: controller: {}", link.identity());
     if let Some(warning) = link.robot_messages().warning() {
         eprintln!("tcfcal: warning: {warning}");
     }
@@ -283,7 +307,7 @@ pub fn run(host: &str, args: &super::calibrate::Args, r: &RobotArgs) -> Result<(
         super::print_out(&format!("{text}\n"));
     } else {
         let mut out = format!(
-            "Robot {host} ({})\n\n== Sensor commissioning\n",
+            "Robot {host} (software {})\n\n== Sensor commissioning\n",
             job.controller_version
         );
         out += &job.commissioning.table();

@@ -109,6 +109,8 @@ pub enum Command {
     CloseSafetyPopup,
     PolyscopeVersion,
     GetRobotModel,
+    /// CB3 3.12 and e-Series 5.6 and later.
+    GetSerialNumber,
     IsInRemoteControl,
 }
 
@@ -129,6 +131,7 @@ impl Command {
             Command::CloseSafetyPopup => "close safety popup".into(),
             Command::PolyscopeVersion => "PolyscopeVersion".into(),
             Command::GetRobotModel => "get robot model".into(),
+            Command::GetSerialNumber => "get serial number".into(),
             Command::IsInRemoteControl => "is in remote control".into(),
         }
     }
@@ -151,6 +154,7 @@ impl Command {
             "close safety popup" => Command::CloseSafetyPopup,
             "polyscopeversion" => Command::PolyscopeVersion,
             "get robot model" => Command::GetRobotModel,
+            "get serial number" => Command::GetSerialNumber,
             "is in remote control" => Command::IsInRemoteControl,
             _ => {
                 let program = lower
@@ -197,6 +201,10 @@ impl Command {
             Command::PolyscopeVersion => PolyscopeVersion::parse(reply).map(Reply::Version),
             Command::GetRobotModel => (reply.starts_with("UR") && !reply.contains(' '))
                 .then(|| Reply::RobotModel(reply.to_owned())),
+            // URCL's pattern `(?:20).*`: UR's serial numbers begin with the year.
+            Command::GetSerialNumber => (reply.starts_with("20")
+                && reply.chars().all(|c| c.is_ascii_alphanumeric()))
+            .then(|| Reply::SerialNumber(reply.to_owned())),
             Command::IsInRemoteControl => match reply {
                 "true" => Some(Reply::RemoteControl(true)),
                 "false" => Some(Reply::RemoteControl(false)),
@@ -209,8 +217,8 @@ impl Command {
 impl Command {
     /// Whether the Dashboard Server of PolyScope `software` knows this command. From UR's
     /// Client Library's command table (`dashboard_client_implementation_g5.cpp`):
-    /// `safetystatus` from 5.4, `is in remote control` from 5.6, `get robot model` from 3.12
-    /// and 5.6; SDU's ur_rtde (`dashboard_client.cpp`) gates `is in remote control` on 5.6 as
+    /// `safetystatus` from 5.4, `is in remote control` from 5.6, `get robot model` and `get
+    /// serial number` from 3.12 and 5.6; SDU's ur_rtde (`dashboard_client.cpp`) gates `is in remote control` on 5.6 as
     /// well. The others exist on every CB3 3.x and e-Series 5.x.
     pub fn available_in(&self, software: &PolyscopeVersion) -> bool {
         let at_least = |major: u32, minor: u32| {
@@ -219,7 +227,7 @@ impl Command {
         match self {
             Command::SafetyStatus => software.is_e_series() && at_least(5, 4),
             Command::IsInRemoteControl => software.is_e_series() && at_least(5, 6),
-            Command::GetRobotModel => {
+            Command::GetRobotModel | Command::GetSerialNumber => {
                 if software.is_e_series() {
                     at_least(5, 6)
                 } else {
@@ -246,6 +254,7 @@ pub enum Reply {
     Safety(SafetyStatus),
     Version(PolyscopeVersion),
     RobotModel(String),
+    SerialNumber(String),
     RemoteControl(bool),
 }
 
@@ -441,6 +450,14 @@ impl DashboardClient {
         }
     }
 
+    /// The robot's serial number, e.g. `20185500020` (CB3 3.12 and e-Series 5.6 and later).
+    pub fn serial_number(&mut self) -> Result<String, DashboardError> {
+        match self.command(&Command::GetSerialNumber)? {
+            Reply::SerialNumber(s) => Ok(s),
+            other => Err(self.mismatch(&Command::GetSerialNumber, other)),
+        }
+    }
+
     /// Whether the pendant has handed control to remote clients (e-Series 5.6 and later).
     pub fn is_in_remote_control(&mut self) -> Result<bool, DashboardError> {
         match self.command(&Command::IsInRemoteControl)? {
@@ -535,6 +552,8 @@ pub struct DashboardState {
     pub polyscope_version: String,
     /// e.g. `UR5`.
     pub robot_model: String,
+    /// e.g. `20215300001`.
+    pub serial_number: String,
     pub remote_control: bool,
     /// Programs `load` can find.
     pub programs: Vec<String>,
@@ -551,6 +570,7 @@ impl Default for DashboardState {
             safety_status: SafetyStatus::Normal,
             polyscope_version: "5.11.1.108318 (Mar 22 2022)".into(),
             robot_model: "UR5".into(),
+            serial_number: "20215300001".into(),
             remote_control: true,
             programs: Vec::new(),
             loaded_program: None,
@@ -607,6 +627,7 @@ pub fn reply(command: &Command, state: &DashboardState) -> String {
         Command::CloseSafetyPopup => "closing safety popup".into(),
         Command::PolyscopeVersion => format!("URSoftware {}", state.polyscope_version),
         Command::GetRobotModel => state.robot_model.clone(),
+        Command::GetSerialNumber => state.serial_number.clone(),
         Command::IsInRemoteControl => state.remote_control.to_string(),
     }
 }

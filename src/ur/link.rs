@@ -43,6 +43,7 @@ use crate::robot::{
     RobotLink, RobotMode, SafetyStatus, Sample,
 };
 use crate::ur::dashboard::{self, DashboardClient, DashboardError};
+use crate::ur::identity::{self, ControllerIdentity, Port, PortIdentity, SoftwareVersion};
 use crate::ur::registers::{self as reg, Register};
 use crate::ur::rtde::client::{OutputSample, RtdeClient, RtdeError, state_outputs};
 use crate::ur::rtde::codec::{ControllerVersion, Value};
@@ -153,6 +154,9 @@ pub enum UrError {
          but {why}; stop it on the teach pendant, then try again"
     )]
     ProgramNotStopped { state: &'static str, why: String },
+    /// The ports do not all answer for one controller ([`identity::same_controller`]).
+    #[error("{why}")]
+    NotOneController { why: String },
 }
 
 /// The text of [`UrError::ScriptDidNotStart`]: the controller's own words first when it gave
@@ -215,6 +219,7 @@ pub struct UrLink {
     tcf_publications: i32,
     /// Whether the controller's robot messages can be read, in the technician's words.
     robot_messages: RobotMessages,
+    identity: ControllerIdentity,
 }
 
 /// Whether a link reads the controller's robot messages (primary interface).
@@ -828,6 +833,93 @@ fn join_messages(messages: &[RobotMessage]) -> String {
         .join("; ")
 }
 
+/// What the dashboard tells of its controller: the software version, and the serial number
+/// and robot model where the software answers them (3.12 / 5.6 and later).
+fn dashboard_identity(
+    d: &mut DashboardClient,
+    software: &dashboard::PolyscopeVersion,
+    port: u16,
+) -> Result<PortIdentity, UrError> {
+    use dashboard::Command;
+    let (serial, model) = if Command::GetSerialNumber.available_in(software) {
+        (Some(d.serial_number()?), Some(d.robot_model()?))
+    } else {
+        (None, None)
+    };
+    Ok(PortIdentity {
+        port: Port::Dashboard,
+        number: port,
+        version: Some(SoftwareVersion {
+            major: software.major,
+            minor: software.minor,
+            bugfix: software.bugfix,
+        }),
+        model,
+        serial,
+    })
+}
+
+/// What the primary or secondary interface at `port` tells of its controller: the version
+/// message it sends first, and the robot type of its robot state. A closed primary port tells
+/// nothing (tcfcal runs without it, `RobotMessages::Unavailable`); a closed secondary port
+/// cannot take the script; a port that answers without a version message is not one of these
+/// interfaces (another port's number typed in).
+fn stream_identity(
+    host: &str,
+    port: Port,
+    number: u16,
+    timeout: Duration,
+) -> Result<PortIdentity, UrError> {
+    let addr = format!("{host}:{number}");
+    let stream = match super::connect::connect_tcp(addr.as_str(), timeout) {
+        Ok(stream) => stream,
+        Err(_) if port == Port::Primary => return Ok(PortIdentity::version(port, number, None)),
+        Err(f) => {
+            return Err(UrError::Secondary {
+                addr,
+                source: f.source,
+            });
+        }
+    };
+    let mut reader = MessageReader::new(stream);
+    reader.wait_for_identity(Instant::now() + timeout);
+    let Some((major, minor, bugfix, _build)) = reader.version() else {
+        return Err(UrError::NotOneController {
+            why: format!(
+                "the port {number} at {host}, given as the {} interface, sent no version message \
+                 within {timeout:?}: it is not a UR controller's {} interface; check the port \
+                 (UR's is {})",
+                if port == Port::Primary {
+                    "primary"
+                } else {
+                    "secondary"
+                },
+                if port == Port::Primary {
+                    "primary"
+                } else {
+                    "secondary"
+                },
+                if port == Port::Primary {
+                    crate::ur::PRIMARY_PORT
+                } else {
+                    crate::ur::SECONDARY_PORT
+                }
+            ),
+        });
+    };
+    Ok(PortIdentity {
+        port,
+        number,
+        version: Some(SoftwareVersion {
+            major: u32::from(major),
+            minor: u32::from(minor),
+            bugfix: u32::try_from(bugfix).unwrap_or(0),
+        }),
+        model: reader.robot_model().map(str::to_owned),
+        serial: None,
+    })
+}
+
 /// Refuses controller software without the registers 24–47 the control script uses.
 fn check_version(controller: &ControllerVersion) -> Result<(), UrError> {
     if controller.has_external_registers() {
@@ -919,9 +1011,46 @@ impl UrLink {
         client.start()?;
 
         let mut dashboard = None;
+        let mut ports = Vec::new();
+        let mut dashboard_software = None;
         if options.use_dashboard {
             let mut d = DashboardClient::connect((host, options.dashboard_port), timeout)?;
             let software = d.polyscope_version()?;
+            ports.push(dashboard_identity(
+                &mut d,
+                &software,
+                options.dashboard_port,
+            )?);
+            dashboard_software = Some(software);
+            dashboard = Some(d);
+        }
+        ports.push(stream_identity(
+            host,
+            Port::Primary,
+            options.primary_port,
+            timeout,
+        )?);
+        if options.upload_script {
+            ports.push(stream_identity(
+                host,
+                Port::Secondary,
+                options.secondary_port,
+                timeout,
+            )?);
+        }
+        // Before anything is sent that acts (a dashboard `stop`, the script): every port must
+        // be this controller's.
+        let identity = identity::same_controller(
+            SoftwareVersion {
+                major: controller.major,
+                minor: controller.minor,
+                bugfix: controller.bugfix,
+            },
+            options.rtde_port,
+            &ports,
+        )
+        .map_err(|why| UrError::NotOneController { why })?;
+        if let (Some(d), Some(software)) = (dashboard.as_mut(), dashboard_software) {
             let mode = d.robot_mode()?;
             if mode != dashboard::RobotMode::Running {
                 return Err(UrError::NotReady {
@@ -936,7 +1065,6 @@ impl UrLink {
             {
                 return Err(UrError::NotRemote);
             }
-            dashboard = Some(d);
         }
 
         let mut rtde = Rtde {
@@ -1006,7 +1134,13 @@ impl UrLink {
             base,
             tcf_publications: 0,
             robot_messages,
+            identity,
         })
+    }
+
+    /// The controller every port answers for: model, serial number, software version.
+    pub fn identity(&self) -> &ControllerIdentity {
+        &self.identity
     }
 
     /// Whether the controller's robot messages (why a script is refused or stops) are read;

@@ -12,6 +12,7 @@
 //! - [`secondary`]: the robot messages of UR's primary interface (port 30001), decoded (the
 //!   package format is the primary and secondary interfaces' one).
 //! - `connect`: the one bounded TCP connect all clients use.
+//! - [`identity`]: which controller each port answers for; the refusal when they are not one.
 //! - [`pendant`]: poses as the teach pendant shows them (mm, rotation vector).
 //! - [`setup`]: what the technician enters to reach a robot (address, ports, wiring, taught
 //!   TCF, tool and pin, jog stations), checked field by field.
@@ -22,6 +23,7 @@
 
 mod connect;
 pub mod dashboard;
+pub mod identity;
 pub mod link;
 pub mod pendant;
 pub mod registers;

@@ -12,7 +12,18 @@
 //! - 7 key: `i32 code, i32 argument, u8 title size`, title, text;
 //! - 10 runtime exception: `i32 line, i32 column`, text.
 //!
-//! Other packages (the robot state, other message types) are skipped.
+//! Two packages say which controller a connection belongs to ([`Announcement`]): the version
+//! message (robot message type 3, sent first on every connection: `i8 project name size`,
+//! the name, `u8 major`, `u8 minor`, `i32 svn revision` (the bugfix), `i32 build`, the build
+//! date; UR's Client Library `robot_message/version_message.cpp`) and, in the robot state
+//! (package type 16), the configuration data (sub-package 6) whose `i32 robot type` follows
+//! the joint limits (12 doubles), the joint speed and acceleration limits (12), five default
+//! speeds and the equivalent radius (5), the DH parameters (24) and two `i32`s (masterboard
+//! version, controller box type): `robot_state/configuration_data.cpp`; the type's numbers
+//! are URCL's `RobotType` (`ur/datatypes.h`: UR5 1, UR10 2, UR3 3, UR16 4, UR18 5,
+//! UR8 Long 6, UR20 7, UR30 8, UR15 9).
+//!
+//! Other packages (the rest of the robot state, other message types) are skipped.
 
 use std::fmt;
 
@@ -173,26 +184,115 @@ fn decode_package(p: &[u8]) -> Option<RobotMessage> {
     }
 }
 
+/// Robot message type of the version message.
+const VERSION_MESSAGE: u8 = 3;
+/// Package type of the robot state.
+const ROBOT_STATE: u8 = 16;
+/// Sub-package type of the configuration data in the robot state.
+const CONFIGURATION_DATA: u8 = 6;
+/// Where the robot type is in the configuration data's body: 53 doubles and two `i32`s.
+const ROBOT_TYPE_AT: usize = 53 * 8 + 2 * 4;
+
+/// What a connection says of the controller behind it.
+#[derive(Debug, Clone, PartialEq, Eq)]
+enum Announcement {
+    /// The version message: the controller software's version.
+    Version {
+        major: u8,
+        minor: u8,
+        bugfix: i32,
+        build: i32,
+    },
+    /// A robot state, with the robot type its configuration data gives, as URCL names it
+    /// (`UR10`; `None`: it carries no configuration data, or a type URCL does not know).
+    RobotState { model: Option<String> },
+}
+
+/// URCL's name of a robot type number (`ur/datatypes.h`, `robotTypeString`).
+fn robot_type_name(number: i32) -> Option<&'static str> {
+    Some(match number {
+        1 => "UR5",
+        2 => "UR10",
+        3 => "UR3",
+        4 => "UR16",
+        5 => "UR18",
+        6 => "UR8 Long",
+        7 => "UR20",
+        8 => "UR30",
+        9 => "UR15",
+        _ => return None,
+    })
+}
+
+/// The robot type in a robot-state package's configuration data.
+fn robot_type_in_state(p: &[u8]) -> Option<&'static str> {
+    // Sub-packages: `int32 size` (all of it), `u8 type`, the body.
+    let mut at = 5;
+    while at + 5 <= p.len() {
+        let size = usize::try_from(i32_at(p, at)?).ok()?;
+        if size < 5 || at + size > p.len() {
+            return None;
+        }
+        if p[at + 4] == CONFIGURATION_DATA {
+            // Within this sub-package, or it is not the layout read here.
+            if 5 + ROBOT_TYPE_AT + 4 > size {
+                return None;
+            }
+            return robot_type_name(i32_at(p, at + 5 + ROBOT_TYPE_AT)?);
+        }
+        at += size;
+    }
+    None
+}
+
+/// The version message or a robot state in one whole package, if it is either.
+fn decode_announcement(p: &[u8]) -> Option<Announcement> {
+    match *p.get(4)? {
+        ROBOT_MESSAGE if p.get(14) == Some(&VERSION_MESSAGE) => {
+            let name_len = usize::from(*p.get(15)?);
+            let at = 16 + name_len;
+            Some(Announcement::Version {
+                major: *p.get(at)?,
+                minor: *p.get(at + 1)?,
+                bugfix: i32_at(p, at + 2)?,
+                build: i32_at(p, at + 6)?,
+            })
+        }
+        ROBOT_STATE => Some(Announcement::RobotState {
+            model: robot_type_in_state(p).map(String::from),
+        }),
+        _ => None,
+    }
+}
+
 /// Takes the whole packages off the front of `buf` and returns the robot messages among them;
 /// an incomplete package stays for the next call. A size that cannot be right empties the
 /// buffer (so it stays bounded whatever arrives).
 pub fn take_messages(buf: &mut Vec<u8>) -> Vec<RobotMessage> {
+    take_packages(buf).0
+}
+
+/// [`take_messages`], with what the packages announce of the controller besides.
+fn take_packages(buf: &mut Vec<u8>) -> (Vec<RobotMessage>, Vec<Announcement>) {
     let mut out = Vec::new();
+    let mut announced = Vec::new();
     let mut at = 0;
     while buf.len() - at >= 5 {
         let size = u32::from_be_bytes([buf[at], buf[at + 1], buf[at + 2], buf[at + 3]]) as usize;
         if !(5..=MAX_PACKAGE).contains(&size) {
             buf.clear();
-            return out;
+            return (out, announced);
         }
         if buf.len() - at < size {
             break;
         }
-        out.extend(decode_package(&buf[at..at + size]));
+        let package = &buf[at..at + size];
+        out.extend(decode_package(package));
+        announced.extend(decode_announcement(package));
         at += size;
     }
     buf.drain(..at);
-    out
+    (out, announced)
 }
 
 /// The robot messages in `bytes` (whole packages only), as text.
@@ -216,6 +316,12 @@ pub struct MessageReader {
     heard: bool,
     /// Messages read by [`MessageReader::wait_until_heard`], for the next `poll`.
     pending: Vec<RobotMessage>,
+    /// The version the connection's version message gave, once it arrived.
+    version: Option<(u8, u8, i32, i32)>,
+    /// The robot type its robot state gave, once one with configuration data arrived.
+    robot_model: Option<String>,
+    /// Whether a robot state without configuration data arrived (so none will tell the model).
+    state_without_model: bool,
 }
 
 impl MessageReader {
@@ -228,6 +334,38 @@ impl MessageReader {
             closed: false,
             heard: false,
             pending: Vec::new(),
+            version: None,
+            robot_model: None,
+            state_without_model: false,
+        }
+    }
+
+    /// The controller software version the connection's version message gave: major, minor,
+    /// bugfix, build (read so far; see [`MessageReader::wait_for_identity`]).
+    pub fn version(&self) -> Option<(u8, u8, i32, i32)> {
+        self.version
+    }
+
+    /// The robot type the connection's robot state gave (`UR10`), if it carries configuration
+    /// data.
+    pub fn robot_model(&self) -> Option<&str> {
+        self.robot_model.as_deref()
+    }
+
+    /// Waits until the version message and a robot state have arrived (or the connection
+    /// closed, or `deadline`): what the connection can say of its controller.
+    pub fn wait_for_identity(&mut self, deadline: std::time::Instant) {
+        loop {
+            let more = self.read_more();
+            self.pending.extend(more);
+            let model_known = self.robot_model.is_some() || self.state_without_model;
+            if (self.version.is_some() && model_known)
+                || self.closed
+                || std::time::Instant::now() >= deadline
+            {
+                return;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(5));
         }
     }
 
@@ -269,9 +407,23 @@ impl MessageReader {
             }
         }
         let before = self.buf.len();
-        let messages = take_messages(&mut self.buf);
+        let (messages, announced) = take_packages(&mut self.buf);
         // Whole packages were taken off (or a stream that is not UR's was dropped).
         self.heard |= self.buf.len() < before;
+        for a in announced {
+            match a {
+                Announcement::Version {
+                    major,
+                    minor,
+                    bugfix,
+                    build,
+                } => self.version = self.version.or(Some((major, minor, bugfix, build))),
+                Announcement::RobotState { model: Some(m) } => {
+                    self.robot_model.get_or_insert(m);
+                }
+                Announcement::RobotState { model: None } => self.state_without_model = true,
+            }
+        }
         messages
     }
 }

@@ -1024,6 +1024,8 @@ fn dashboard_state(st: &State, software: &ControllerVersion) -> DashboardState {
             software.major, software.minor, software.bugfix, software.build
         ),
         robot_model: "UR10".into(),
+        // UR's serial numbers begin with the year (URCL's pattern `(?:20).*`).
+        serial_number: "20215300001".into(),
         remote_control: true,
         programs: Vec::new(),
         // No PolyScope program is ever loaded here, and a script received on the primary
