@@ -118,16 +118,25 @@ pub fn parse_fault(text: &str) -> Result<FaultChoice, String> {
                 .filter(|x| x.is_finite())
                 .ok_or_else(|| format!("--fault: `{v}` in `{part}` is not a number"))
         };
+        use crate::procedure::plausible as p;
+        let plausible = |range: p::Plausible, v: f64| range.check_named("--fault", v);
         match key.trim() {
             "offset" => {
                 let (x, y) = value
                     .split_once(':')
                     .ok_or_else(|| format!("--fault: offset takes x:y in mm, got `{value}`"))?;
-                fault.lateral_offset_mm = [number(x)?, number(y)?];
+                fault.lateral_offset_mm = [
+                    plausible(p::FAULT_OFFSET_MM, number(x)?)?,
+                    plausible(p::FAULT_OFFSET_MM, number(y)?)?,
+                ];
             }
-            "tilt" => fault.tilt_deg = number(value)?,
-            "azimuth" => fault.tilt_azimuth_deg = number(value)?,
-            "length" => fault.length_change_mm = number(value)?,
+            "tilt" => fault.tilt_deg = plausible(p::FAULT_TILT_DEG, number(value)?)?,
+            "azimuth" => {
+                fault.tilt_azimuth_deg = plausible(p::FAULT_AZIMUTH_DEG, number(value)?)?;
+            }
+            "length" => {
+                fault.length_change_mm = plausible(p::FAULT_LENGTH_MM, number(value)?)?;
+            }
             other => {
                 return Err(format!(
                     "--fault: unknown key `{other}` (keys: offset, tilt, azimuth, length)"
@@ -173,8 +182,9 @@ struct RepeatReport {
     max_error_mm: Option<f64>,
 }
 
-/// Refuses a `--trace` path that is one of the command's inputs (the history, the scenario
-/// or stations file) or in the history's trace folder, before anything runs.
+/// Refuses a `--trace` path that cannot be written (`files::check_output`), that is one of
+/// the command's inputs (the history, the scenario or stations file) or in the history's
+/// trace folder, before anything runs.
 pub(super) fn check_trace_path(
     args: &Args,
     other_inputs: &[(&str, &std::path::Path)],
@@ -182,6 +192,8 @@ pub(super) fn check_trace_path(
     let Some(trace) = &args.trace else {
         return Ok(());
     };
+    // Checked now, not after the whole job: a name too long, a missing folder.
+    crate::files::check_output("--trace", trace).map_err(Failure::BadInput)?;
     let db = args.history.db_path();
     let mut inputs: Vec<(&str, &std::path::Path)> = other_inputs.to_vec();
     if let Some(db) = &db {

@@ -34,7 +34,7 @@ pub struct Args {
 #[command(next_help_heading = "History")]
 pub struct RecordArgs {
     /// The history database (default: history.sqlite in the platform's data folder)
-    #[arg(long, value_name = "PATH")]
+    #[arg(long, value_name = "PATH", conflicts_with = "no_history")]
     db: Option<PathBuf>,
     /// Do not record this run in the history (demos, experiments)
     #[arg(long)]

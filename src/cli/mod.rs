@@ -97,10 +97,60 @@ fn gui(
         }
         crate::files::refuse_output_over_input("--screenshot", png, &inputs)
             .map_err(Failure::BadInput)?;
+        crate::files::check_output("--screenshot", png).map_err(Failure::BadInput)?;
     }
     match screenshot {
         Some(path) => crate::ui::screenshot(&path, screen, scenario).map_err(Failure::Procedure),
         None => crate::ui::run(scenario, db).map_err(Failure::Procedure),
+    }
+}
+
+/// The one line for options that mean nothing together, from clap's error: which two, and
+/// why they conflict.
+fn conflict_message(e: &clap::Error) -> String {
+    use clap::error::{ContextKind, ContextValue};
+    let names = |kind| match e.get(kind) {
+        Some(ContextValue::String(s)) => vec![s.clone()],
+        Some(ContextValue::Strings(list)) => list.clone(),
+        _ => Vec::new(),
+    };
+    // clap names an option with its value placeholder (`--scenario <SCENARIO>`): the option
+    // alone reads better in one line.
+    let option = |text: &str| text.split_whitespace().next().unwrap_or(text).to_owned();
+    let given: Vec<String> = names(ContextKind::InvalidArg)
+        .iter()
+        .map(|n| option(n))
+        .collect();
+    let prior: Vec<String> = names(ContextKind::PriorArg)
+        .iter()
+        .map(|n| option(n))
+        .collect();
+    let all: Vec<&str> = given.iter().chain(&prior).map(String::as_str).collect();
+    let why = if all.contains(&"--robot") {
+        " (--scenario, --seed, --fault and --repeat are the virtual cell's)"
+    } else if all.contains(&"--no-history") {
+        " (--no-history records nothing; --db says where to record)"
+    } else {
+        ""
+    };
+    match (given.is_empty(), prior.is_empty()) {
+        (false, false) if prior.len() == 1 => format!(
+            "{} cannot be used with {}: leave one out{why}",
+            given.join(", "),
+            prior[0]
+        ),
+        (false, false) => format!(
+            "{} cannot be used with {}: leave out {} or those{why}",
+            given.join(", "),
+            prior.join(", "),
+            given.join(", ")
+        ),
+        // An error without its context (not what clap gives today): its own first line.
+        _ => {
+            let text = e.to_string();
+            let first = text.lines().next().unwrap_or_default();
+            format!("{}{why}", first.trim_start_matches("error: "))
+        }
     }
 }
 
@@ -111,12 +161,7 @@ pub fn run() -> ExitCode {
         // Options that mean nothing together (`--repeat` with `--robot`): one line that says
         // which, not silently ignored and not the whole usage.
         Err(e) if e.kind() == clap::error::ErrorKind::ArgumentConflict => {
-            let text = e.to_string();
-            let first = text.lines().next().unwrap_or_default();
-            eprintln!(
-                "tcfcal: {}: leave one out (--scenario, --seed, --fault and --repeat are the virtual cell's)",
-                first.trim_start_matches("error: ")
-            );
+            eprintln!("tcfcal: {}", conflict_message(&e));
             return ExitCode::from(2);
         }
         Err(e) => e.exit(),

@@ -542,9 +542,40 @@ fn check_motion(m: &MotionTrace) -> Result<(), String> {
     Ok(())
 }
 
+/// The largest time stamp a sample may carry, s (a controller's clock runs from its boot).
+const MAX_TIME_S: f64 = 1e9;
+
 fn check_sample(row: &[f64; 15]) -> Result<(), String> {
     if let Some(c) = row.iter().position(|v| !v.is_finite()) {
         return Err(format!("{} is not a finite number", SAMPLE_COLUMNS[c]));
+    }
+    // Finite but absurd values overflow later (metres to mm, differences of times) and would
+    // end in a message about missing samples or a lost link: refuse them here, by name.
+    let max_m = crate::geometry::MAX_CELL_MM / 1000.0;
+    for c in 1..4 {
+        if row[c].abs() > max_m {
+            return Err(format!(
+                "{} is {}, farther from the robot's base than any robot cell ({max_m} m): the \
+                 trace is damaged or was not written by tcfcal",
+                SAMPLE_COLUMNS[c],
+                crate::procedure::plausible::shown(row[c])
+            ));
+        }
+    }
+    let rotation = (row[4] * row[4] + row[5] * row[5] + row[6] * row[6]).sqrt();
+    if !(rotation <= 4.0 * std::f64::consts::PI) {
+        return Err(format!(
+            "the rotation vector (rx_rad, ry_rad, rz_rad) turns {} rad, more than any pose \
+             (UR's are at most π): the trace is damaged or was not written by tcfcal",
+            crate::procedure::plausible::shown(rotation)
+        ));
+    }
+    if row[0].abs() > MAX_TIME_S {
+        return Err(format!(
+            "time_s is {} s, beyond any controller's clock ({MAX_TIME_S:e} s is 31 years): the \
+             trace is damaged",
+            crate::procedure::plausible::shown(row[0])
+        ));
     }
     let whole = |c: usize, low: f64, high: f64| -> Result<(), String> {
         let v = row[c];

@@ -21,6 +21,15 @@ pub enum GeometryError {
         distance_mm: f64,
     },
 
+    /// Every point within a few mm of the robot's base, where no sensor can be: metres in a
+    /// file that says mm.
+    #[error(
+        "the points look like metres: all four are within {farthest_mm:.3} mm of the robot's \
+         base, where no sensor can be; the file says \"mm\" but holds metres: write \
+         \"units\": \"m\" or give the values in mm as the pendant shows them"
+    )]
+    LooksLikeMetres { farthest_mm: f64 },
+
     /// An input number is NaN or infinite.
     #[error("{what} is not a finite number")]
     NonFinite { what: &'static str },

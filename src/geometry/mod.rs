@@ -23,7 +23,7 @@ pub use circle::{
     positive_normal_angle, wrap_angle,
 };
 pub use deviation::{TcfDeviation, repeatability_mm};
-pub use error::{BeamSide, GeometryError};
+pub use error::{BeamSide, GeometryError, MAX_CELL_MM};
 pub use oblique::{
     BeamDistances, PerpendicularityCheck, PerpendicularityTolerance, PerpendicularityVerdict,
     PlanePoint, check_perpendicularity, delta_e_mm, worst_delta_e_mm,
@@ -35,7 +35,7 @@ pub use pose_fit::{
 };
 pub use pose_track::PoseTrack;
 pub use sensor_frame::{
-    BeamPoints, JogPoint, MIN_BEAM_ANGLE_DEG, MIN_POINT_SPACING_MM, SensorFrame,
+    BeamPoints, JogPoint, METRES_LIKE_MM, MIN_BEAM_ANGLE_DEG, MIN_POINT_SPACING_MM, SensorFrame,
 };
 pub use tcp::{Twist, flange_from_tool, tip_height, tool_tip};
 pub use tool_axis::{

@@ -8,6 +8,8 @@ use super::error::finite_point;
 
 /// Two points of one beam closer than this give its direction too poorly to be of use.
 pub const MIN_POINT_SPACING_MM: f64 = 5.0;
+/// Points all within this distance of the base origin are metres read as mm, mm.
+pub const METRES_LIKE_MM: f64 = 3.0;
 /// Beams closer to parallel than this do not define a crossing point worth the name.
 pub const MIN_BEAM_ANGLE_DEG: f64 = 30.0;
 
@@ -133,6 +135,15 @@ impl SensorFrame {
             if distance_mm > super::error::MAX_CELL_MM {
                 return Err(GeometryError::FarFromBase { what, distance_mm });
             }
+        }
+        // No sensor sits within a few mm of the robot's base origin (inside the base): such
+        // points are metres under a "mm" line, and would otherwise be called too close.
+        let farthest_mm = [a, b, c, d]
+            .iter()
+            .map(|p| p.coords.norm())
+            .fold(0.0, f64::max);
+        if farthest_mm < METRES_LIKE_MM {
+            return Err(GeometryError::LooksLikeMetres { farthest_mm });
         }
         let d1 = b - a;
         let d2 = d - c;

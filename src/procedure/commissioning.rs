@@ -216,6 +216,8 @@ impl CommissioningPlan {
     /// [`ProcedureError::BeamNeverChanged`] when `beam`'s input did not change once during
     /// `step` (raw samples, no debouncing): a sweep that crosses the beam and sees nothing
     /// points to the wiring or the polarity before the pin's position.
+    /// Why a sweep that should have cut `beam` did not, when the signal says more than "no
+    /// cut": the input never changed (wiring), or it read the wrong way round (polarity).
     fn never_changed(
         &self,
         recording: &Recording,
@@ -223,7 +225,23 @@ impl CommissioningPlan {
         step: &super::RecordedStep,
     ) -> Option<ProcedureError> {
         let (from, to) = step.window()?;
-        if !recording.edges(self.wiring, beam, from, to).is_empty() {
+        let edges = recording.edges(self.wiring, beam, from, to);
+        if let Some(first) = edges.first() {
+            // A sweep starts with the pin beside the beam (its radius and a margin away), so
+            // the beam reads clear there; reading blocked there and clearing as the pin moves
+            // across is the inverted reading of a beam the pin cuts.
+            let blocked_beside = recording.blocked_at(self.wiring, beam, from) == Some(true);
+            if blocked_beside && first.kind == crate::signal::EdgeKind::Clear {
+                return Some(ProcedureError::PolarityInverted {
+                    beam,
+                    input: match beam {
+                        Beam::X => self.wiring.x_beam_input,
+                        Beam::Y => self.wiring.y_beam_input,
+                    },
+                    active_low: self.wiring.active_low,
+                    purpose: step.step.purpose.clone(),
+                });
+            }
             return None;
         }
         Some(ProcedureError::BeamNeverChanged {

@@ -12,8 +12,8 @@ use super::{CommissioningPlan, JogStation};
 /// sensor's beams are well under this long between their emitters and receivers.
 pub const MAX_STATION_SPREAD_MM: f64 = 200.0;
 /// Stations all within this distance of the base origin are metres read as mm: no flange
-/// can be 3 mm from the robot's own base.
-const METRES_LIKE_MM: f64 = 3.0;
+/// can be 3 mm from the robot's own base (the same limit as the jog points').
+const METRES_LIKE_MM: f64 = crate::geometry::METRES_LIKE_MM;
 /// The first move goes at the transfer speed only when this short, mm.
 pub const NEAR_FLANGE_MM: f64 = 20.0;
 /// The reduced speed of a longer first move, mm/s: slow enough to stop at once by hand.

@@ -200,6 +200,54 @@ pub struct FaultSpec {
     pub y_beam: BeamFaults,
 }
 
+/// The largest scenario file read, bytes (the built-ins are some 4 KB).
+const MAX_SCENARIO_BYTES: u64 = 16 << 20;
+
+/// The most characters of a scenario's text a TOML error quotes, each side of where it is.
+const EXCERPT_CHARS: usize = 40;
+
+/// A TOML error in one line: where (line and column), what, and a bounded excerpt of the
+/// text there. The parser's own message quotes the whole line, however long (a file of one
+/// 600 KB line would print all of it).
+fn toml_error(text: &str, e: &toml::de::Error) -> String {
+    let message = e.message().trim_end().replace('\n', "; ");
+    let Some(span) = e.span() else {
+        return message;
+    };
+    let at = span.start.min(text.len());
+    let at = (0..=at)
+        .rev()
+        .find(|i| text.is_char_boundary(*i))
+        .unwrap_or(0);
+    let line_start = text[..at].rfind('\n').map_or(0, |i| i + 1);
+    let line = text[..at].matches('\n').count() + 1;
+    let column = text[line_start..at].chars().count() + 1;
+    let line_end = text[at..].find('\n').map_or(text.len(), |i| at + i);
+    let before: String = {
+        let mut chars: Vec<char> = text[line_start..at]
+            .chars()
+            .rev()
+            .take(EXCERPT_CHARS)
+            .collect();
+        chars.reverse();
+        chars.into_iter().collect()
+    };
+    let after: String = text[at..line_end].chars().take(EXCERPT_CHARS).collect();
+    let cut_before = if text[line_start..at].chars().count() > EXCERPT_CHARS {
+        "…"
+    } else {
+        ""
+    };
+    let cut_after = if text[at..line_end].chars().count() > EXCERPT_CHARS {
+        "…"
+    } else {
+        ""
+    };
+    let excerpt = format!("{cut_before}{before}{after}{cut_after}");
+    let excerpt = excerpt.trim_end_matches('\r');
+    format!("line {line}, column {column}: {message} (at `{excerpt}`)")
+}
+
 impl Scenario {
     /// Names of the built-in scenarios.
     pub fn builtin_names() -> Vec<&'static str> {
@@ -212,16 +260,32 @@ impl Scenario {
             return Self::from_toml_str(text, name);
         }
         let path = Path::new(name_or_path);
-        if !path.is_file() {
-            return Err(ScenarioError::Unknown {
-                name: name_or_path.to_owned(),
-                known: Self::builtin_names().join(", "),
-            });
-        }
-        let text = std::fs::read_to_string(path).map_err(|e| ScenarioError::Io {
+        let io = |message: String| ScenarioError::Io {
             path: path.display().to_string(),
-            message: e.to_string(),
-        })?;
+            message,
+        };
+        match std::fs::metadata(path) {
+            Err(_) => {
+                return Err(ScenarioError::Unknown {
+                    name: name_or_path.to_owned(),
+                    known: Self::builtin_names().join(", "),
+                });
+            }
+            // A named pipe would block the read until another program writes to it.
+            Ok(m) if !m.is_file() => {
+                return Err(io(
+                    "it is not a regular file (a folder, a named pipe or a device); give a scenario file".into(),
+                ));
+            }
+            Ok(m) if m.len() > MAX_SCENARIO_BYTES => {
+                return Err(io(format!(
+                    "it is {} bytes, more than any scenario ({MAX_SCENARIO_BYTES}): it is not one",
+                    m.len()
+                )));
+            }
+            Ok(_) => {}
+        }
+        let text = std::fs::read_to_string(path).map_err(|e| io(e.to_string()))?;
         Self::from_toml_str(&text, &path.display().to_string())
     }
 
@@ -231,7 +295,7 @@ impl Scenario {
         let text = text.strip_prefix('\u{feff}').unwrap_or(text);
         let scenario: Scenario = toml::from_str(text).map_err(|e| ScenarioError::Parse {
             source_name: source_name.to_owned(),
-            message: e.to_string(),
+            message: toml_error(text, &e),
         })?;
         scenario.validate(source_name)?;
         Ok(scenario)
@@ -335,8 +399,17 @@ impl Scenario {
             ));
         }
 
+        // The sizes a technician measures: the same plausible ranges as the robot form's.
+        let plausible =
+            |field: &'static str, v: f64, range: crate::procedure::plausible::Plausible| {
+                range
+                    .check(v)
+                    .map(|_| ())
+                    .map_err(|why| bad(field, format!(": {why}")))
+            };
+        use crate::procedure::plausible as p;
         let t = &self.tool;
-        positive("tool.diameter_mm", t.diameter_mm)?;
+        plausible("tool.diameter_mm", t.diameter_mm, p::TOOL_DIAMETER_MM)?;
         positive("tool.length_mm", t.length_mm)?;
         match t.tip {
             TipKind::Conical => {
@@ -366,8 +439,8 @@ impl Scenario {
         finite3("tool.tcp_mm", &t.tcp_mm)?;
         range("tool.tilt_deg", t.tilt_deg, 0.0, 60.0)?;
         range("tool.tilt_azimuth_deg", t.tilt_azimuth_deg, -360.0, 360.0)?;
-        positive("pin.diameter_mm", self.pin.diameter_mm)?;
-        positive("pin.length_mm", self.pin.length_mm)?;
+        plausible("pin.diameter_mm", self.pin.diameter_mm, p::PIN_DIAMETER_MM)?;
+        plausible("pin.length_mm", self.pin.length_mm, p::PIN_LENGTH_MM)?;
 
         if let Some(f) = &self.faults.tool {
             finite3("faults.tool.lateral_offset_mm", &f.lateral_offset_mm)?;

@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::OnceLock;
 
-fn tcfcal(dir: &Path, args: &[String]) -> std::process::Output {
+pub(crate) fn tcfcal(dir: &Path, args: &[String]) -> std::process::Output {
     crate::isolated_data_folder(&mut Command::new(env!("CARGO_BIN_EXE_tcfcal")))
         .args(args)
         .current_dir(dir)
@@ -20,7 +20,7 @@ fn tcfcal(dir: &Path, args: &[String]) -> std::process::Output {
         .expect("the tcfcal binary runs")
 }
 
-fn fresh_dir(name: &str) -> PathBuf {
+pub(crate) fn fresh_dir(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("tcfcal-bad-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
@@ -28,7 +28,7 @@ fn fresh_dir(name: &str) -> PathBuf {
 }
 
 /// Every file under `dir` with its bytes.
-fn snapshot(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
+pub(crate) fn snapshot(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
     let mut out = BTreeMap::new();
     let mut stack = vec![dir.to_owned()];
     while let Some(d) = stack.pop() {
@@ -36,8 +36,11 @@ fn snapshot(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
             let path = entry.unwrap().path();
             if path.is_dir() {
                 stack.push(path);
-            } else {
+            } else if path.is_file() {
                 out.insert(path.clone(), std::fs::read(&path).unwrap());
+            } else {
+                // A named pipe: reading it would block; that it is still there is what counts.
+                out.insert(path.clone(), b"(not a regular file)".to_vec());
             }
         }
     }
@@ -46,11 +49,11 @@ fn snapshot(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
 
 /// A good run's files, made once: a history with its traces, the recalibration's trace, an
 /// empty session and the scenario's TOML.
-struct Good {
-    dir: PathBuf,
+pub(crate) struct Good {
+    pub(crate) dir: PathBuf,
 }
 
-fn good() -> &'static Good {
+pub(crate) fn good() -> &'static Good {
     static GOOD: OnceLock<Good> = OnceLock::new();
     GOOD.get_or_init(|| {
         let dir = fresh_dir("good");
@@ -88,17 +91,17 @@ fn good() -> &'static Good {
 }
 
 impl Good {
-    fn copy(&self, name: &str, to: &Path) {
+    pub(crate) fn copy(&self, name: &str, to: &Path) {
         std::fs::copy(self.dir.join(name), to.join(name)).unwrap();
     }
-    fn text(&self, name: &str) -> String {
+    pub(crate) fn text(&self, name: &str) -> String {
         std::fs::read_to_string(self.dir.join(name)).unwrap()
     }
-    fn json(&self, name: &str) -> serde_json::Value {
+    pub(crate) fn json(&self, name: &str) -> serde_json::Value {
         serde_json::from_str(&self.text(name)).unwrap()
     }
     /// The good history, its traces folder beside it.
-    fn history(&self, to: &Path) {
+    pub(crate) fn history(&self, to: &Path) {
         self.copy("h.sqlite", to);
         let traces = self.dir.join("traces");
         std::fs::create_dir_all(to.join("traces")).unwrap();
@@ -109,39 +112,39 @@ impl Good {
     }
 }
 
-fn write(dir: &Path, name: &str, text: &str) {
+pub(crate) fn write(dir: &Path, name: &str, text: &str) {
     std::fs::write(dir.join(name), text).unwrap();
 }
 
-fn write_json(dir: &Path, name: &str, value: &serde_json::Value) {
+pub(crate) fn write_json(dir: &Path, name: &str, value: &serde_json::Value) {
     write(dir, name, &serde_json::to_string_pretty(value).unwrap());
 }
 
 /// The good trace with one change.
-fn trace_with(dir: &Path, change: impl FnOnce(&mut serde_json::Value)) {
+pub(crate) fn trace_with(dir: &Path, change: impl FnOnce(&mut serde_json::Value)) {
     let mut trace = good().json("trace.json");
     change(&mut trace);
     write_json(dir, "trace.json", &trace);
 }
 
 /// The empty session with one change.
-fn session_with(dir: &Path, change: impl FnOnce(&mut serde_json::Value)) {
+pub(crate) fn session_with(dir: &Path, change: impl FnOnce(&mut serde_json::Value)) {
     let mut session = good().json("session.json");
     change(&mut session);
     write_json(dir, "session.json", &session);
 }
 
-const STATIONS_MM: &str = r#"{"units": "mm, rotation vector in rad",
+pub(crate) const STATIONS_MM: &str = r#"{"units": "mm, rotation vector in rad",
     "A": [500, 0, 300, 3.14159, 0, 0], "B": [500, 50, 300, 3.14159, 0, 0],
     "C": [550, 25, 300, 3.14159, 0, 0], "D": [450, 25, 300, 3.14159, 0, 0]}"#;
 
-const JOG_POINTS_MM: &str = r#"{"units": "mm",
+pub(crate) const JOG_POINTS_MM: &str = r#"{"units": "mm",
     "A": [596.8115, -152.7999, 211.98], "B": [630.5865, -133.2999, 211.98],
     "C": [621.3199, -160.5759, 211.9371], "D": [603.0107, -126.1413, 212.1072]}"#;
 
 /// `calibrate --robot` on a port where nothing listens (so reaching the connection fails
 /// with status 1): every check before it must refuse first.
-fn robot(stations: &str, taught: &str, extra: &[&str]) -> Vec<String> {
+pub(crate) fn robot(stations: &str, taught: &str, extra: &[&str]) -> Vec<String> {
     let mut args = vec![
         "calibrate",
         "--robot",
@@ -159,18 +162,18 @@ fn robot(stations: &str, taught: &str, extra: &[&str]) -> Vec<String> {
     args.into_iter().map(String::from).collect()
 }
 
-struct Case {
-    name: &'static str,
-    setup: fn(&Path),
-    args: fn() -> Vec<String>,
-    code: i32,
+pub(crate) struct Case {
+    pub(crate) name: &'static str,
+    pub(crate) setup: fn(&Path),
+    pub(crate) args: fn() -> Vec<String>,
+    pub(crate) code: i32,
     /// What the message must contain (each).
-    says: &'static [&'static str],
+    pub(crate) says: &'static [&'static str],
     /// Files the command may create (a good case's output).
-    creates: &'static [&'static str],
+    pub(crate) creates: &'static [&'static str],
 }
 
-fn args(list: &[&str]) -> Vec<String> {
+pub(crate) fn args(list: &[&str]) -> Vec<String> {
     list.iter().map(|s| s.to_string()).collect()
 }
 
@@ -306,7 +309,7 @@ fn cases() -> Vec<Case> {
             setup: |d| trace_with(d, |t| t["settings"]["tolerance_mm"] = 0.0.into()),
             args: || args(&["analyze", "trace.json"]),
             code: 2,
-            says: &["settings.tolerance_mm", "positive"],
+            says: &["settings.tolerance_mm", "plausible"],
             creates: &[],
         },
         Case {
@@ -314,7 +317,7 @@ fn cases() -> Vec<Case> {
             setup: |d| trace_with(d, |t| t["settings"]["fine_radius_mm"] = (-3.0).into()),
             args: || args(&["analyze", "trace.json"]),
             code: 2,
-            says: &["settings.fine_radius_mm", "positive"],
+            says: &["settings.fine_radius_mm", "plausible"],
             creates: &[],
         },
         Case {
@@ -786,7 +789,7 @@ fn cases() -> Vec<Case> {
 #[test]
 fn every_reader_and_command_refuses_bad_input_and_keeps_its_files() {
     let mut failures = Vec::new();
-    for case in cases() {
+    for case in cases().into_iter().chain(crate::inputs::cases()) {
         let dir = fresh_dir(&format!(
             "case-{}",
             case.name

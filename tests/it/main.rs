@@ -7,6 +7,7 @@ mod bad_input;
 mod calibration;
 mod cli;
 mod geometry;
+mod inputs;
 mod packaging;
 mod report;
 mod sim;

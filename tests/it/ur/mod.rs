@@ -1,5 +1,6 @@
 //! Tests of the UR bridge: RTDE codec and recipes, RTDE client, dashboard client and replies,
-//! the register map and control script, the virtual controller, and `UrLink` end to end.
+//! the register map and control script, the virtual controller, `UrLink` end to end, and the
+//! check that every port answers for one controller.
 
 mod client;
 mod codec;
@@ -8,5 +9,6 @@ mod link;
 mod procedures;
 mod registers;
 mod robot_cli;
+mod same_controller;
 mod sim_controller_cli;
 mod virtual_controller;
