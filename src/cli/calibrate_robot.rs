@@ -176,7 +176,7 @@ pub fn run(host: &str, args: &super::calibrate::Args, r: &RobotArgs) -> Result<(
     let ids = recorder.ids.clone();
     let mut link = UrLink::connect(host, &options).map_err(|e| match e {
         // Ports of two controllers: the options are wrong, nothing ran.
-        e @ crate::ur::UrError::NotOneController { .. } => Failure::BadInput(e.to_string()),
+        e @ crate::ur::UrError::WrongPorts { .. } => Failure::BadInput(e.to_string()),
         e => Failure::Procedure(e.to_string()),
     })?;
     let controller_version = link.identity().version.to_string();

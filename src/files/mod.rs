@@ -68,7 +68,7 @@ fn kind_of(file_type: &std::fs::FileType) -> &'static str {
     if file_type.is_dir() {
         "a folder"
     } else {
-        "not a file"
+        "something other than a file"
     }
 }
 

@@ -9,6 +9,7 @@ use serde::{Deserialize, Serialize};
 
 use super::FileError;
 use crate::geometry::{Direction, SensorFrame};
+use crate::procedure::plausible;
 use crate::procedure::{
     CalibrationKind, CalibrationPlan, CalibrationSettings, CommissioningPlan,
     CommissioningSettings, JogStation, PinGeometry, RecordedStep, Recording, Step, StepKind,
@@ -808,8 +809,18 @@ impl TraceFile {
                         .checked_pose()
                         .map_err(at(&format!("stations_base_from_flange[{i}]")))?;
                 }
-                positive("pin.diameter_mm", c.pin.diameter_mm)?;
-                positive("pin.length_mm", c.pin.length_mm)?;
+                for (name, value, range) in [
+                    (
+                        "pin.diameter_mm",
+                        c.pin.diameter_mm,
+                        plausible::PIN_DIAMETER_MM,
+                    ),
+                    ("pin.length_mm", c.pin.length_mm, plausible::PIN_LENGTH_MM),
+                ] {
+                    range
+                        .check(value)
+                        .map_err(|why| (name.to_owned(), why.to_string()))?;
+                }
                 c.wiring.check().map_err(at("wiring"))?;
                 c.settings.check().map_err(at("settings"))?;
             }

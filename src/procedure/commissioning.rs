@@ -89,34 +89,60 @@ impl Default for CommissioningSettings {
 }
 
 impl CommissioningSettings {
-    /// Checks every number: speeds, accelerations, distances and tolerances positive (the
-    /// lateral margin may be 0). The error names the field.
+    /// Checks every number against its plausible range (`procedure::plausible`), as the
+    /// calibration's settings are checked. The error names the field.
     pub fn check(&self) -> Result<(), String> {
+        use crate::procedure::plausible as p;
         let t = &self.tolerance;
-        for (name, value, zero_ok) in [
-            ("sweep_speed_mm_s", self.sweep_speed_mm_s, false),
-            ("sweep_accel_mm_s2", self.sweep_accel_mm_s2, false),
-            ("lateral_margin_mm", self.lateral_margin_mm, true),
-            ("max_beam_above_tip_mm", self.max_beam_above_tip_mm, false),
-            ("transfer_speed_mm_s", self.transfer_speed_mm_s, false),
-            ("transfer_accel_mm_s2", self.transfer_accel_mm_s2, false),
-            ("approach_speed_mm_s", self.approach_speed_mm_s, false),
-            ("clearance_mm", self.clearance_mm, false),
-            ("tolerance.delta_e_mm", t.delta_e_mm, false),
-            ("tolerance.offset_range_mm", t.offset_range_mm, false),
+        for (name, value, range) in [
+            (
+                "sweep_speed_mm_s",
+                self.sweep_speed_mm_s,
+                p::MEASURING_SPEED_MM_S,
+            ),
+            ("sweep_accel_mm_s2", self.sweep_accel_mm_s2, p::ACCEL_MM_S2),
+            (
+                "lateral_margin_mm",
+                self.lateral_margin_mm,
+                p::SWEEP_MARGIN_MM,
+            ),
+            (
+                "max_beam_above_tip_mm",
+                self.max_beam_above_tip_mm,
+                p::HEIGHT_ON_TOOL_MM,
+            ),
+            (
+                "transfer_speed_mm_s",
+                self.transfer_speed_mm_s,
+                p::TRANSFER_SPEED_MM_S,
+            ),
+            (
+                "transfer_accel_mm_s2",
+                self.transfer_accel_mm_s2,
+                p::ACCEL_MM_S2,
+            ),
+            (
+                "approach_speed_mm_s",
+                self.approach_speed_mm_s,
+                p::TRANSFER_SPEED_MM_S,
+            ),
+            ("clearance_mm", self.clearance_mm, p::CLEARANCE_MM),
+            ("tolerance.delta_e_mm", t.delta_e_mm, p::DELTA_E_MM),
+            (
+                "tolerance.offset_range_mm",
+                t.offset_range_mm,
+                p::OFFSET_RANGE_MM,
+            ),
             (
                 "tolerance.max_correctable_deg",
                 t.max_correctable_deg,
-                false,
+                p::CORRECTABLE_DEG,
             ),
-            ("tolerance.max_skew_mm", t.max_skew_mm, false),
+            ("tolerance.max_skew_mm", t.max_skew_mm, p::SKEW_MM),
         ] {
-            if !(value.is_finite() && (value > 0.0 || (zero_ok && value == 0.0))) {
-                return Err(format!(
-                    "settings.{name} is {value}; it must be a positive number"
-                ));
-            }
+            range.check_named(&format!("settings.{name}"), value)?;
         }
+        p::SWEEP_PASSES.check_count("settings.lateral_passes", u64::from(self.lateral_passes))?;
         Ok(())
     }
 }
@@ -217,7 +243,7 @@ impl CommissioningPlan {
     /// `step` (raw samples, no debouncing): a sweep that crosses the beam and sees nothing
     /// points to the wiring or the polarity before the pin's position.
     /// Why a sweep that should have cut `beam` did not, when the signal says more than "no
-    /// cut": the input never changed (wiring), or it read the wrong way round (polarity).
+    /// cut": the input read the wrong way round (polarity), or never changed (wiring).
     fn never_changed(
         &self,
         recording: &Recording,
@@ -225,35 +251,61 @@ impl CommissioningPlan {
         step: &super::RecordedStep,
     ) -> Option<ProcedureError> {
         let (from, to) = step.window()?;
-        let edges = recording.edges(self.wiring, beam, from, to);
-        if let Some(first) = edges.first() {
-            // A sweep starts with the pin beside the beam (its radius and a margin away), so
-            // the beam reads clear there; reading blocked there and clearing as the pin moves
-            // across is the inverted reading of a beam the pin cuts.
-            let blocked_beside = recording.blocked_at(self.wiring, beam, from) == Some(true);
-            if blocked_beside && first.kind == crate::signal::EdgeKind::Clear {
-                return Some(ProcedureError::PolarityInverted {
-                    beam,
-                    input: match beam {
-                        Beam::X => self.wiring.x_beam_input,
-                        Beam::Y => self.wiring.y_beam_input,
-                    },
-                    active_low: self.wiring.active_low,
-                    purpose: step.step.purpose.clone(),
-                });
-            }
+        let input = match beam {
+            Beam::X => self.wiring.x_beam_input,
+            Beam::Y => self.wiring.y_beam_input,
+        };
+        if self.reads_inverted(recording, beam, step) {
+            return Some(ProcedureError::PolarityInverted {
+                beam,
+                input,
+                active_low: self.wiring.active_low,
+                purpose: step.step.purpose.clone(),
+            });
+        }
+        if !recording.edges(self.wiring, beam, from, to).is_empty() {
             return None;
         }
         Some(ProcedureError::BeamNeverChanged {
             beam,
-            input: match beam {
-                Beam::X => self.wiring.x_beam_input,
-                Beam::Y => self.wiring.y_beam_input,
-            },
+            input,
             active_low: self.wiring.active_low,
             reads_blocked: recording.blocked_at(self.wiring, beam, from)?,
             purpose: step.step.purpose.clone(),
         })
+    }
+
+    /// Whether the point's first lateral sweep read the beam the wrong way round: it starts
+    /// with the pin beside the beam (its radius and a margin away), where the beam reads
+    /// clear; reading blocked there and clearing as the pin moved across is the inverted
+    /// reading of a beam the pin cuts (the sweep stops there, and the sweeps after it start
+    /// inside the beam, so only the first one shows it).
+    fn reads_inverted(
+        &self,
+        recording: &Recording,
+        beam: Beam,
+        step: &super::RecordedStep,
+    ) -> bool {
+        let index = step.step.tag.index;
+        let point_base = JogPoint::ALL
+            .iter()
+            .map(|p| Self::step_base(*p))
+            .filter(|b| *b <= index)
+            .max()
+            .unwrap_or(0);
+        let Some((from, to)) = recording
+            .steps_of(StepKind::LateralSweep)
+            .find(|r| r.step.tag.index == point_base + LATERAL_FORWARD)
+            .and_then(|r| r.window())
+        else {
+            return false;
+        };
+        let first = recording
+            .edges(self.wiring, beam, from, to)
+            .first()
+            .map(|e| e.kind);
+        recording.blocked_at(self.wiring, beam, from) == Some(true)
+            && first == Some(EdgeKind::Clear)
     }
 
     fn across(&self, beam: Beam) -> Vector3<f64> {

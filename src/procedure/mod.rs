@@ -160,7 +160,9 @@ pub enum ProcedureError {
     #[error(
         "the {beam} beam's input {input} read blocked with the pin beside the beam and clear as \
          it crossed, during {purpose:?}: the polarity is the wrong way round; the receivers \
-         probably drive their inputs {} when blocked: set active {} in the robot setup{}",
+         probably drive their inputs {} when blocked: set active {} in the robot setup{}; if \
+         the polarity is right, the pin stood in the beam where the sweep began: teach the \
+         station again",
         if *active_low { "high" } else { "low" },
         if *active_low { "high" } else { "low" },
         if *active_low { " (--active-high)" } else { " (without --active-high)" }

@@ -29,7 +29,7 @@ pub enum Unit {
 
 impl Unit {
     /// The unit after a number ("3 mm", "20 ms"); empty for counts and ratios.
-    fn suffix(self) -> &'static str {
+    pub fn suffix(self) -> &'static str {
         match self {
             Unit::Mm => " mm",
             Unit::MmPerS => " mm/s",
@@ -204,6 +204,15 @@ pub const SIGMA_MM: Plausible = range("an uncertainty limit", Unit::Mm, 0.0005, 
 /// The pose fit's residual limit in units of the edges' expected errors.
 pub const NORMALIZED_RESIDUAL: Plausible =
     range("the largest normalised residual", Unit::Ratio, 0.5, 100.0);
+/// The largest beam-angle deviation the oblique correction may take.
+pub const CORRECTABLE_DEG: Plausible = range(
+    "the correctable beam-angle deviation",
+    Unit::Degrees,
+    0.01,
+    20.0,
+);
+/// The largest skew of the beams (how far they miss each other) a sensor may have.
+pub const SKEW_MM: Plausible = range("the skew tolerance", Unit::Mm, 0.01, 10.0);
 /// The perpendicularity check's |ΔE| tolerance, mm.
 pub const DELTA_E_MM: Plausible = range("the ΔE tolerance", Unit::Mm, 0.001, 5.0);
 /// The working offset range around the sensor origin, mm (half-width).
@@ -228,6 +237,10 @@ pub const CIRCLE_RADIUS_MM: Plausible = range("a circle's radius", Unit::Mm, 0.3
 pub const TURNS: Plausible = range("the turns of a circle", Unit::Turns, 0.5, 20.0);
 /// A height on the tool above its guessed tip (the first circles, the step between heights).
 pub const HEIGHT_ON_TOOL_MM: Plausible = range("a height on the tool", Unit::Mm, 0.5, 200.0);
+/// How far a commissioning sweep runs beyond the pin's and the beam's widths.
+pub const SWEEP_MARGIN_MM: Plausible = range("a sweep's margin", Unit::Mm, 0.0, 50.0);
+/// The clearance above the beams for turning the pin.
+pub const CLEARANCE_MM: Plausible = range("the clearance above the beams", Unit::Mm, 1.0, 300.0);
 /// How far below the beams the height search starts.
 pub const SEARCH_BELOW_MM: Plausible = range("the search's start", Unit::Mm, 0.0, 50.0);
 
@@ -235,6 +248,8 @@ pub const SEARCH_BELOW_MM: Plausible = range("the search's start", Unit::Mm, 0.0
 
 /// Wider search circles tried when the first finds nothing.
 pub const SEARCH_RETRIES: Plausible = range("the search retries", Unit::Count, 0.0, 10.0);
+/// Forward-and-back pairs of commissioning sweeps at each point, averaged.
+pub const SWEEP_PASSES: Plausible = range("the sweeps' passes", Unit::Count, 1.0, 50.0);
 /// Down-and-up passes of a height search, averaged.
 pub const HEIGHT_PASSES: Plausible = range("the height search's passes", Unit::Count, 1.0, 100.0);
 
@@ -276,26 +291,43 @@ pub const TABLE: &[(&str, Plausible)] = &[
     ("`tolerance_deg`, `reference_match_deg`", TOLERANCE_DEG),
     ("`refine_above_sigma_mm`, `max_position_sigma_mm`", SIGMA_MM),
     ("`max_normalized_residual`", NORMALIZED_RESIDUAL),
-    ("ΔE tolerance (`sensor-frame --tolerance-mm`)", DELTA_E_MM),
     (
-        "offset range (`sensor-frame --offset-range-mm`)",
+        "ΔE tolerance (`sensor-frame --tolerance-mm`, `tolerance.delta_e_mm`)",
+        DELTA_E_MM,
+    ),
+    (
+        "offset range (`sensor-frame --offset-range-mm`, `tolerance.offset_range_mm`)",
         OFFSET_RANGE_MM,
     ),
+    ("`tolerance.max_correctable_deg`", CORRECTABLE_DEG),
+    ("`tolerance.max_skew_mm`", SKEW_MM),
     (
-        "`locate_speed_mm_s`, `fine_speed_mm_s`, `check_speed_mm_s`, `search_fast_mm_s`, `search_slow_mm_s`",
+        "`locate_speed_mm_s`, `fine_speed_mm_s`, `check_speed_mm_s`, `search_fast_mm_s`, `search_slow_mm_s`, `sweep_speed_mm_s`",
         MEASURING_SPEED_MM_S,
     ),
-    ("`transfer_speed_mm_s`", TRANSFER_SPEED_MM_S),
-    ("`circle_accel_mm_s2`, `transfer_accel_mm_s2`", ACCEL_MM_S2),
+    (
+        "`transfer_speed_mm_s`, `approach_speed_mm_s`",
+        TRANSFER_SPEED_MM_S,
+    ),
+    (
+        "`circle_accel_mm_s2`, `transfer_accel_mm_s2`, `sweep_accel_mm_s2`",
+        ACCEL_MM_S2,
+    ),
     (
         "`search_radius_mm`, `predicted_radius_mm`, `fine_radius_mm`",
         CIRCLE_RADIUS_MM,
     ),
     ("`fine_min_turns`", TURNS),
-    ("`first_height_mm`, `height_step_mm`", HEIGHT_ON_TOOL_MM),
+    (
+        "`first_height_mm`, `height_step_mm`, `max_beam_above_tip_mm`",
+        HEIGHT_ON_TOOL_MM,
+    ),
     ("`search_start_below_mm`", SEARCH_BELOW_MM),
+    ("`lateral_margin_mm`", SWEEP_MARGIN_MM),
+    ("`clearance_mm`", CLEARANCE_MM),
     ("`search_retries`", SEARCH_RETRIES),
     ("`reference_height_passes`, `height_passes`", HEIGHT_PASSES),
+    ("`lateral_passes`", SWEEP_PASSES),
     ("`--fault offset=x:y` (each)", FAULT_OFFSET_MM),
     ("`--fault tilt=`", FAULT_TILT_DEG),
     ("`--fault azimuth=`", FAULT_AZIMUTH_DEG),
@@ -337,6 +369,10 @@ mod tests {
     fn the_defaults_are_plausible() {
         let s = crate::procedure::CalibrationSettings::default();
         assert_eq!(s.check(), Ok(()));
+        assert_eq!(
+            crate::procedure::CommissioningSettings::default().check(),
+            Ok(())
+        );
         assert_eq!(
             crate::procedure::sensor_body::SensorBody::default().check(),
             Ok(())

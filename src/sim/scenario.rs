@@ -220,31 +220,25 @@ fn toml_error(text: &str, e: &toml::de::Error) -> String {
         .find(|i| text.is_char_boundary(*i))
         .unwrap_or(0);
     let line_start = text[..at].rfind('\n').map_or(0, |i| i + 1);
-    let line = text[..at].matches('\n').count() + 1;
-    let column = text[line_start..at].chars().count() + 1;
     let line_end = text[at..].find('\n').map_or(text.len(), |i| at + i);
-    let before: String = {
-        let mut chars: Vec<char> = text[line_start..at]
-            .chars()
-            .rev()
-            .take(EXCERPT_CHARS)
-            .collect();
-        chars.reverse();
-        chars.into_iter().collect()
-    };
-    let after: String = text[at..line_end].chars().take(EXCERPT_CHARS).collect();
-    let cut_before = if text[line_start..at].chars().count() > EXCERPT_CHARS {
-        "…"
-    } else {
-        ""
-    };
-    let cut_after = if text[at..line_end].chars().count() > EXCERPT_CHARS {
-        "…"
-    } else {
-        ""
-    };
-    let excerpt = format!("{cut_before}{before}{after}{cut_after}");
-    let excerpt = excerpt.trim_end_matches('\r');
+    let (head, tail) = (
+        &text[line_start..at],
+        text[at..line_end].trim_end_matches('\r'),
+    );
+    let line = text[..at].matches('\n').count() + 1;
+    let column = head.chars().count() + 1;
+    let skip = head.chars().count().saturating_sub(EXCERPT_CHARS);
+    let excerpt = format!(
+        "{}{}{}{}",
+        if skip > 0 { "…" } else { "" },
+        head.chars().skip(skip).collect::<String>(),
+        tail.chars().take(EXCERPT_CHARS).collect::<String>(),
+        if tail.chars().nth(EXCERPT_CHARS).is_some() {
+            "…"
+        } else {
+            ""
+        },
+    );
     format!("line {line}, column {column}: {message} (at `{excerpt}`)")
 }
 

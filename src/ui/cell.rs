@@ -5,6 +5,7 @@ use egui::{Color32, RichText, Ui};
 
 use super::widgets::*;
 use crate::app::{CellChoice, Intent, Model, RunState};
+use crate::procedure::plausible;
 use crate::sim::{Scenario, ToolFault};
 
 pub fn view(ui: &mut Ui, model: &Model, intents: &mut Vec<Intent>) {
@@ -198,6 +199,30 @@ fn labelled_drag(ui: &mut Ui, label: &str, value: &mut f64, speed: f64, suffix: 
     .inner
 }
 
+/// A measured size or time with its label, its plausible range on hover and, outside the
+/// range, the checker's words beside it (the same check as Connect's: `procedure::plausible`).
+fn labelled_plausible(
+    ui: &mut Ui,
+    label: &str,
+    value: &mut f64,
+    speed: f64,
+    range: crate::procedure::plausible::Plausible,
+) {
+    ui.horizontal(|ui| {
+        let label = ui.label(label);
+        ui.add(
+            egui::DragValue::new(value)
+                .speed(speed)
+                .suffix(range.unit.suffix()),
+        )
+        .labelled_by(label.id)
+        .on_hover_text(format!("plausible: {}", range.describe()));
+        if let Err(why) = range.check(*value) {
+            ui.label(RichText::new(why.to_string()).color(Color32::from_rgb(220, 120, 0)));
+        }
+    });
+}
+
 /// A text field with its label; `true` when changed.
 fn labelled_text(ui: &mut Ui, label: &str, text: &mut String, hint: &str) -> bool {
     ui.horizontal(|ui| {
@@ -226,12 +251,12 @@ fn ur_form(ui: &mut Ui, model: &Model, setup: &mut crate::app::UrSetup, intents:
             labelled_number(ui, "Dashboard port", &mut setup.dashboard_port);
             labelled_number(ui, "Secondary port", &mut setup.secondary_port);
             labelled_number(ui, "Primary port", &mut setup.primary_port);
-            labelled_drag(
+            labelled_plausible(
                 ui,
                 "Stop the robot when tcfcal is silent for",
                 &mut setup.watchdog_ms,
                 1.0,
-                " ms",
+                plausible::WATCHDOG_MS,
             );
         });
     ui.label(RichText::new("Beam wiring").strong());
@@ -248,33 +273,55 @@ fn ur_form(ui: &mut Ui, model: &Model, setup: &mut crate::app::UrSetup, intents:
         &mut setup.taught_tcf,
         "0,0,150,0,0,0",
     );
-    labelled_drag(
+    labelled_plausible(
         ui,
         "Tool diameter at the beams",
         &mut setup.tool_diameter_mm,
         0.1,
-        " mm",
+        plausible::TOOL_DIAMETER_MM,
     );
-    labelled_drag(ui, "Pin diameter", &mut setup.pin_diameter_mm, 0.1, " mm");
-    labelled_drag(
+    labelled_plausible(
+        ui,
+        "Pin diameter",
+        &mut setup.pin_diameter_mm,
+        0.1,
+        plausible::PIN_DIAMETER_MM,
+    );
+    labelled_plausible(
         ui,
         "Pin length from the flange",
         &mut setup.pin_length_mm,
         0.5,
-        " mm",
+        plausible::PIN_LENGTH_MM,
     );
     egui::CollapsingHeader::new("Sensor housing (from its drawing)")
         .default_open(false)
         .show(ui, |ui| {
             ui.label("The pin must clear these, turned by hand or in the automatic sweep: the emitter and receiver heads at the beams' ends, and the base plate under the beams.");
             let body = &mut setup.sensor_body;
-            for (name, value) in [
-                ("Heads from the beams' crossing", &mut body.heads_from_crossing_mm),
-                ("Head width and depth", &mut body.head_size_mm),
-                ("Heads above the beams", &mut body.heads_above_beams_mm),
-                ("Free depth under the beams", &mut body.free_depth_mm),
+            for (name, value, range) in [
+                (
+                    "Heads from the beams' crossing",
+                    &mut body.heads_from_crossing_mm,
+                    plausible::HEADS_FROM_CROSSING_MM,
+                ),
+                (
+                    "Head width and depth",
+                    &mut body.head_size_mm,
+                    plausible::HEAD_SIZE_MM,
+                ),
+                (
+                    "Heads above the beams",
+                    &mut body.heads_above_beams_mm,
+                    plausible::HEADS_ABOVE_BEAMS_MM,
+                ),
+                (
+                    "Free depth under the beams",
+                    &mut body.free_depth_mm,
+                    plausible::FREE_DEPTH_MM,
+                ),
             ] {
-                labelled_drag(ui, name, value, 0.5, " mm");
+                labelled_plausible(ui, name, value, 0.5, range);
             }
         });
     ui.label(

@@ -154,9 +154,10 @@ pub enum UrError {
          but {why}; stop it on the teach pendant, then try again"
     )]
     ProgramNotStopped { state: &'static str, why: String },
-    /// The ports do not all answer for one controller ([`identity::same_controller`]).
+    /// The ports do not all answer for one controller ([`identity::same_controller`]), or
+    /// one is not the interface it was given as.
     #[error("{why}")]
-    NotOneController { why: String },
+    WrongPorts { why: String },
 }
 
 /// The text of [`UrError::ScriptDidNotStart`]: the controller's own words first when it gave
@@ -841,10 +842,15 @@ fn dashboard_identity(
     port: u16,
 ) -> Result<PortIdentity, UrError> {
     use dashboard::Command;
-    let (serial, model) = if Command::GetSerialNumber.available_in(software) {
-        (Some(d.serial_number()?), Some(d.robot_model()?))
+    let serial = if Command::GetSerialNumber.available_in(software) {
+        Some(d.serial_number()?)
     } else {
-        (None, None)
+        None
+    };
+    let model = if Command::GetRobotModel.available_in(software) {
+        Some(d.robot_model()?)
+    } else {
+        None
     };
     Ok(PortIdentity {
         port: Port::Dashboard,
@@ -884,26 +890,15 @@ fn stream_identity(
     let mut reader = MessageReader::new(stream);
     reader.wait_for_identity(Instant::now() + timeout);
     let Some((major, minor, bugfix, _build)) = reader.version() else {
-        return Err(UrError::NotOneController {
+        let (which, standard) = match port {
+            Port::Primary => ("primary", crate::ur::PRIMARY_PORT),
+            _ => ("secondary", crate::ur::SECONDARY_PORT),
+        };
+        return Err(UrError::WrongPorts {
             why: format!(
-                "the port {number} at {host}, given as the {} interface, sent no version message \
-                 within {timeout:?}: it is not a UR controller's {} interface; check the port \
-                 (UR's is {})",
-                if port == Port::Primary {
-                    "primary"
-                } else {
-                    "secondary"
-                },
-                if port == Port::Primary {
-                    "primary"
-                } else {
-                    "secondary"
-                },
-                if port == Port::Primary {
-                    crate::ur::PRIMARY_PORT
-                } else {
-                    crate::ur::SECONDARY_PORT
-                }
+                "port {number} at {host}, given as the {which} interface, sent no version \
+                 message within {timeout:?}: it is not a UR controller's {which} interface; \
+                 check --{which}-port (UR's is {standard})"
             ),
         });
     };
@@ -1049,7 +1044,7 @@ impl UrLink {
             options.rtde_port,
             &ports,
         )
-        .map_err(|why| UrError::NotOneController { why })?;
+        .map_err(|why| UrError::WrongPorts { why })?;
         if let (Some(d), Some(software)) = (dashboard.as_mut(), dashboard_software) {
             let mode = d.robot_mode()?;
             if mode != dashboard::RobotMode::Running {

@@ -436,3 +436,65 @@ fn a_session_with_a_pin_length_in_metres_is_refused_at_connect() {
         model.error
     );
 }
+
+/// Active-high receivers set up as active low (the reading the wrong way round) are named as
+/// the polarity, not as "no cut ... jog the pin nearer": the same commissioning as the
+/// unwired-input case, with only the polarity flipped.
+#[test]
+fn receivers_of_the_other_polarity_are_named_as_the_polarity() {
+    use tcfcal::procedure::ProcedureError;
+    use tcfcal::sim::{Mounted, Scenario, SimLink, technician};
+    use tcfcal::workflow::job;
+    let scenario = Scenario::load("ideal").expect("scenario");
+    let mut link = SimLink::new(&scenario, 5).expect("link");
+    let mut wiring = link.wiring();
+    wiring.active_low = !wiring.active_low;
+    link.mount(Mounted::Pin);
+    let pin = technician::pin_geometry(&scenario);
+    let stations = technician::Technician::new(5)
+        .jog_stations(&link.ground_truth_for_tests_and_training(), &pin);
+    let (result, _) = job::commission(&mut link, job::commissioning_plan(stations, pin, wiring));
+    let error = result.expect_err("the reading is inverted");
+    let text = error.to_string();
+    assert!(
+        matches!(error, ProcedureError::PolarityInverted { active_low, .. } if active_low == wiring.active_low),
+        "{text}"
+    );
+    let asked = if wiring.active_low {
+        "set active high"
+    } else {
+        "set active low"
+    };
+    assert!(text.contains("polarity") && text.contains(asked), "{text}");
+    assert!(!text.contains("jog the pin nearer"), "{text}");
+}
+
+/// The table of plausible ranges in docs/formats.md is the code's: every row, no other.
+#[test]
+fn the_docs_list_every_plausible_range() {
+    use tcfcal::procedure::plausible::TABLE;
+    let docs =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/formats.md"))
+            .unwrap();
+    let section = docs
+        .split("## Plausible ranges")
+        .nth(1)
+        .and_then(|rest| rest.split("\n## ").next())
+        .expect("docs/formats.md has a section \"Plausible ranges\"");
+    for (name, range) in TABLE {
+        let row = format!("| {name} | {} |", range.describe());
+        assert!(
+            section.contains(&row),
+            "docs/formats.md lacks the row {row}"
+        );
+    }
+    let rows = section
+        .lines()
+        .filter(|l| l.starts_with("| ") && !l.starts_with("| what"))
+        .count();
+    assert_eq!(
+        rows,
+        TABLE.len(),
+        "the docs' table has rows the code does not"
+    );
+}

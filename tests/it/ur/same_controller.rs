@@ -106,14 +106,14 @@ fn the_link_refuses_mixed_ports_and_names_one_controller_when_they_agree() {
         o
     };
     match UrLink::connect("127.0.0.1", &options([b[0], a[1], b[2], b[3]])) {
-        Err(UrError::NotOneController { why }) => {
+        Err(UrError::WrongPorts { why }) => {
             assert!(why.contains(&format!("port {} says 5.11.1", a[1])), "{why}");
         }
         other => panic!("mixed ports were taken: {other:?}"),
     }
     // The secondary of the other controller: no script may go there.
     match UrLink::connect("127.0.0.1", &options([a[0], a[1], b[2], a[3]])) {
-        Err(UrError::NotOneController { why }) => {
+        Err(UrError::WrongPorts { why }) => {
             assert!(
                 why.contains("the secondary interface (--secondary-port)"),
                 "{why}"
@@ -134,4 +134,50 @@ fn the_link_refuses_mixed_ports_and_names_one_controller_when_they_agree() {
         "the dashboard of 5.11 tells the serial number: {identity}"
     );
     assert!(identity.model.is_some(), "{identity}");
+}
+
+/// The reader takes the version and the robot type from packages laid out as UR documents
+/// them (built here by hand from the layouts in `src/ur/secondary.rs`'s sources, not by the
+/// virtual controller's encoder): a version message of 5.24.0 and a robot state whose
+/// configuration data says robot type 2 (URCL's `RobotType::UR10`).
+#[test]
+fn the_version_message_and_the_robot_type_are_read_as_laid_out() {
+    use std::io::Write;
+    use tcfcal::ur::secondary::MessageReader;
+    fn framed(kind: u8, body: &[u8]) -> Vec<u8> {
+        let mut out = ((body.len() + 5) as i32).to_be_bytes().to_vec();
+        out.push(kind);
+        out.extend_from_slice(body);
+        out
+    }
+    let mut version = Vec::new();
+    version.extend_from_slice(&0u64.to_be_bytes()); // timestamp
+    version.push(0xfe); // source: the controller
+    version.push(3); // robot message type: version
+    version.push(9);
+    version.extend_from_slice(b"URControl");
+    version.extend_from_slice(&[5, 24]);
+    version.extend_from_slice(&0i32.to_be_bytes()); // svn revision (bugfix)
+    version.extend_from_slice(&0i32.to_be_bytes()); // build
+    version.extend_from_slice(b"04-10-2025, 00:25:33");
+    let mut configuration = vec![0u8; 53 * 8]; // limits, defaults, DH parameters
+    for v in [4i32, 6, 2, 3] {
+        // masterboard version, controller box type, robot type, robot sub type
+        configuration.extend_from_slice(&v.to_be_bytes());
+    }
+    let mut state = framed(0, &[0u8; 42]); // robot mode data, skipped by its size
+    state.extend(framed(6, &configuration));
+    let mut bytes = framed(20, &version);
+    bytes.extend(framed(16, &state));
+
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let mut server = std::net::TcpStream::connect(listener.local_addr().unwrap()).unwrap();
+    let (client, _) = listener.accept().unwrap();
+    server.write_all(&bytes).unwrap();
+    let mut reader = MessageReader::new(client);
+    reader.wait_for_identity(
+        std::time::Instant::now() + crate::hang_guard(std::time::Duration::from_secs(1)),
+    );
+    assert_eq!(reader.version(), Some((5, 24, 0, 0)));
+    assert_eq!(reader.robot_model(), Some("UR10"));
 }
