@@ -564,7 +564,8 @@ fn check_sample(row: &[f64; 15]) -> Result<(), String> {
         }
     }
     let rotation = (row[4] * row[4] + row[5] * row[5] + row[6] * row[6]).sqrt();
-    if !(rotation <= 4.0 * std::f64::consts::PI) {
+    // Finite: every number of the row was checked above.
+    if rotation > 4.0 * std::f64::consts::PI {
         return Err(format!(
             "the rotation vector (rx_rad, ry_rad, rz_rad) turns {} rad, more than any pose \
              (UR's are at most π): the trace is damaged or was not written by tcfcal",

@@ -407,8 +407,10 @@ fn a_toml_error_quotes_a_bounded_excerpt() {
 fn a_session_with_a_pin_length_in_metres_is_refused_at_connect() {
     use tcfcal::app::{Intent, Model};
     let mut model = Model::new();
-    let mut setup = tcfcal::ur::setup::UrSetup::default();
-    setup.pin_length_mm = 0.12;
+    let setup = tcfcal::ur::setup::UrSetup {
+        pin_length_mm: 0.12,
+        ..Default::default()
+    };
     let mut session = tcfcal::session::SessionFile::from_model(&model);
     session.cell = tcfcal::workflow::CellChoice::Ur(Box::new(setup));
     let text = session.to_json();
