@@ -24,7 +24,7 @@ pub use circle::{
     positive_normal_angle, wrap_angle,
 };
 pub use deviation::{TcfDeviation, repeatability_mm};
-pub use error::{BeamSide, GeometryError};
+pub use error::{BeamSide, GeometryError, MAX_CELL_MM};
 pub use frame_uncertainty::{FrameSigma, frame_sigma};
 pub use oblique::{
     BeamDistances, PerpendicularityCheck, PerpendicularityTolerance, PerpendicularityVerdict,
@@ -37,7 +37,7 @@ pub use pose_fit::{
 };
 pub use pose_track::PoseTrack;
 pub use sensor_frame::{
-    BeamPoints, JogPoint, MIN_BEAM_ANGLE_DEG, MIN_POINT_SPACING_MM, SensorFrame,
+    BeamPoints, JogPoint, METRES_LIKE_MM, MIN_BEAM_ANGLE_DEG, MIN_POINT_SPACING_MM, SensorFrame,
 };
 pub use tcp::{Twist, flange_from_tool, tip_height, tool_tip};
 pub use tool_axis::{
