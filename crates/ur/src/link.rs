@@ -45,6 +45,9 @@ use crate::robot::{
     DigitalInputs, Limits, LinkError, LinkState, Motion, MotionError, MotionId, MotionStatus,
     RobotLink, RobotMode, SafetyStatus, Sample,
 };
+use crate::dashboard::{self, DashboardClient, DashboardError};
+use crate::identity::{self, ControllerIdentity, Port, PortIdentity, SoftwareVersion};
+use crate::registers::{self as reg, Register};
 use crate::rtde::client::{OutputSample, RtdeClient, RtdeError, state_outputs};
 use crate::rtde::codec::{ControllerVersion, Value};
 use crate::rtde::recipe::{Recipe, RecipeError};
@@ -154,6 +157,10 @@ pub enum UrError {
          but {why}; stop it on the teach pendant, then try again"
     )]
     ProgramNotStopped { state: &'static str, why: String },
+    /// The ports do not all answer for one controller ([`identity::same_controller`]), or
+    /// one is not the interface it was given as.
+    #[error("{why}")]
+    WrongPorts { why: String },
 }
 
 /// The text of [`UrError::ScriptDidNotStart`]: the controller's own words first when it gave
@@ -221,6 +228,7 @@ pub struct UrLink {
     tcf_read_back: bool,
     /// Whether the controller's robot messages can be read, in the technician's words.
     robot_messages: RobotMessages,
+    identity: ControllerIdentity,
 }
 
 /// Whether a link reads the controller's robot messages (primary interface).
@@ -879,6 +887,87 @@ fn join_messages(messages: &[RobotMessage]) -> String {
         .join("; ")
 }
 
+/// What the dashboard tells of its controller: the software version, and the serial number
+/// and robot model where the software answers them (3.12 / 5.6 and later).
+fn dashboard_identity(
+    d: &mut DashboardClient,
+    software: &dashboard::PolyscopeVersion,
+    port: u16,
+) -> Result<PortIdentity, UrError> {
+    use dashboard::Command;
+    let serial = if Command::GetSerialNumber.available_in(software) {
+        Some(d.serial_number()?)
+    } else {
+        None
+    };
+    let model = if Command::GetRobotModel.available_in(software) {
+        Some(d.robot_model()?)
+    } else {
+        None
+    };
+    Ok(PortIdentity {
+        port: Port::Dashboard,
+        number: port,
+        version: Some(SoftwareVersion {
+            major: software.major,
+            minor: software.minor,
+            bugfix: software.bugfix,
+        }),
+        model,
+        serial,
+    })
+}
+
+/// What the primary or secondary interface at `port` tells of its controller: the version
+/// message it sends first, and the robot type of its robot state. A closed primary port tells
+/// nothing (tcfcal runs without it, `RobotMessages::Unavailable`); a closed secondary port
+/// cannot take the script; a port that answers without a version message is not one of these
+/// interfaces (another port's number typed in).
+fn stream_identity(
+    host: &str,
+    port: Port,
+    number: u16,
+    timeout: Duration,
+) -> Result<PortIdentity, UrError> {
+    let addr = format!("{host}:{number}");
+    let stream = match super::connect::connect_tcp(addr.as_str(), timeout) {
+        Ok(stream) => stream,
+        Err(_) if port == Port::Primary => return Ok(PortIdentity::version(port, number, None)),
+        Err(f) => {
+            return Err(UrError::Secondary {
+                addr,
+                source: f.source,
+            });
+        }
+    };
+    let mut reader = MessageReader::new(stream);
+    reader.wait_for_identity(Instant::now() + timeout);
+    let Some((major, minor, bugfix, _build)) = reader.version() else {
+        let (which, standard) = match port {
+            Port::Primary => ("primary", crate::PRIMARY_PORT),
+            _ => ("secondary", crate::SECONDARY_PORT),
+        };
+        return Err(UrError::WrongPorts {
+            why: format!(
+                "port {number} at {host}, given as the {which} interface, sent no version \
+                 message within {timeout:?}: it is not a UR controller's {which} interface; \
+                 check --{which}-port (UR's is {standard})"
+            ),
+        });
+    };
+    Ok(PortIdentity {
+        port,
+        number,
+        version: Some(SoftwareVersion {
+            major: u32::from(major),
+            minor: u32::from(minor),
+            bugfix: u32::try_from(bugfix).unwrap_or(0),
+        }),
+        model: reader.robot_model().map(str::to_owned),
+        serial: None,
+    })
+}
+
 /// Refuses controller software without the registers 24–47 the control script uses.
 fn check_version(controller: &ControllerVersion) -> Result<(), UrError> {
     if controller.has_external_registers() {
@@ -980,9 +1069,46 @@ impl UrLink {
         client.start()?;
 
         let mut dashboard = None;
+        let mut ports = Vec::new();
+        let mut dashboard_software = None;
         if options.use_dashboard {
             let mut d = DashboardClient::connect((host, options.dashboard_port), timeout)?;
             let software = d.polyscope_version()?;
+            ports.push(dashboard_identity(
+                &mut d,
+                &software,
+                options.dashboard_port,
+            )?);
+            dashboard_software = Some(software);
+            dashboard = Some(d);
+        }
+        ports.push(stream_identity(
+            host,
+            Port::Primary,
+            options.primary_port,
+            timeout,
+        )?);
+        if options.upload_script {
+            ports.push(stream_identity(
+                host,
+                Port::Secondary,
+                options.secondary_port,
+                timeout,
+            )?);
+        }
+        // Before anything is sent that acts (a dashboard `stop`, the script): every port must
+        // be this controller's.
+        let identity = identity::same_controller(
+            SoftwareVersion {
+                major: controller.major,
+                minor: controller.minor,
+                bugfix: controller.bugfix,
+            },
+            options.rtde_port,
+            &ports,
+        )
+        .map_err(|why| UrError::WrongPorts { why })?;
+        if let (Some(d), Some(software)) = (dashboard.as_mut(), dashboard_software) {
             let mode = d.robot_mode()?;
             if mode != dashboard::RobotMode::Running {
                 return Err(UrError::NotReady {
@@ -997,7 +1123,6 @@ impl UrLink {
             {
                 return Err(UrError::NotRemote);
             }
-            dashboard = Some(d);
         }
 
         let mut rtde = Rtde {
@@ -1069,7 +1194,13 @@ impl UrLink {
             tcf_publications: 0,
             tcf_read_back,
             robot_messages,
+            identity,
         })
+    }
+
+    /// The controller every port answers for: model, serial number, software version.
+    pub fn identity(&self) -> &ControllerIdentity {
+        &self.identity
     }
 
     /// Whether the controller's robot messages (why a script is refused or stops) are read;

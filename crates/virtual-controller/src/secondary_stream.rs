@@ -247,11 +247,12 @@ fn configuration_data(w: &mut Writer, model: super::kinematics::RobotModel) {
                 w.f64(v);
             }
         }
-        // URCL's RobotType: UR3 1, UR5 2, UR10 3, UR16 4.
+        // URCL's RobotType (include/ur_client_library/ur/datatypes.h): UR5 1, UR10 2,
+        // UR3 3, UR16 4; the same numbers tcfcal's client reads (ur::identity).
         let robot_type = match model {
-            M::Ur3 | M::Ur3e => 1,
-            M::Ur5 | M::Ur5e => 2,
-            M::Ur10 | M::Ur10e => 3,
+            M::Ur5 | M::Ur5e => 1,
+            M::Ur10 | M::Ur10e => 2,
+            M::Ur3 | M::Ur3e => 3,
             M::Ur16e => 4,
         };
         w.i32(if model.is_e_series() { 4 } else { 3 }); // masterboard version
