@@ -407,15 +407,15 @@ fn a_toml_error_quotes_a_bounded_excerpt() {
 fn a_session_with_a_pin_length_in_metres_is_refused_at_connect() {
     use tcfcal::app::{Intent, Model};
     let mut model = Model::new();
-    let setup = tcfcal::ur::setup::UrSetup {
+    let setup = tcfcal::workflow::ur_setup::UrSetup {
         pin_length_mm: 0.12,
         ..Default::default()
     };
-    let mut session = tcfcal::session::SessionFile::from_model(&model);
+    let mut session = model.session_file();
     session.cell = tcfcal::workflow::CellChoice::Ur(Box::new(setup));
     let text = session.to_json();
     let opened = tcfcal::session::SessionFile::parse(&text, "s.json").unwrap();
-    opened.apply_to(&mut model, "s.json").unwrap();
+    model.apply_session(&opened, "s.json").unwrap();
     let why = match &model.cell_choice {
         tcfcal::workflow::CellChoice::Ur(setup) => setup.validate().unwrap_err(),
         other => panic!("the session's cell is {other:?}"),
@@ -455,8 +455,12 @@ fn receivers_of_the_other_polarity_are_named_as_the_polarity() {
     let pin = technician::pin_geometry(&scenario);
     let stations = technician::Technician::new(5)
         .jog_stations(&link.ground_truth_for_tests_and_training(), &pin);
-    let (result, _) = job::commission(&mut link, job::commissioning_plan(stations, pin, wiring));
-    let error = result.expect_err("the reading is inverted");
+    let request = job::Commissioning::at_stations(stations, pin, wiring);
+    let run = job::unrecorded(&mut link, "", |job| job.commission(&request));
+    let error = match run.result.expect_err("the reading is inverted") {
+        job::JobError::Procedure(error) => error,
+        other => panic!("not the procedure's finding: {other}"),
+    };
     let text = error.to_string();
     assert!(
         matches!(error, ProcedureError::PolarityInverted { active_low, .. } if active_low == wiring.active_low),

@@ -38,8 +38,6 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 use nalgebra::{Isometry3, Translation3, Vector3};
 use thiserror::Error;
 
-use crate::dashboard::{self, DashboardClient, DashboardError};
-use crate::registers::{self as reg, Register};
 use crate::robot::ur_pose;
 use crate::robot::{
     DigitalInputs, Limits, LinkError, LinkState, Motion, MotionError, MotionId, MotionStatus,
