@@ -354,7 +354,7 @@ fn robot_settings_are_checked_before_connecting() {
     };
     let good = "0,0,150,0,0,0";
     for (taught, extra, says) in [
-        (good, &["--tool-diameter-mm=-1"][..], "Tool diameter"),
+        (good, &["--tool-diameter-mm=-1"][..], "--tool-diameter-mm"),
         (
             good,
             &["--x-beam-input", "1", "--y-beam-input", "1"][..],
@@ -651,16 +651,48 @@ fn history_filters_by_tool_and_records_a_repeat_study() {
 #[test]
 fn no_history_records_nothing() {
     let dir = history_folder("none");
+    // A data folder of this test's own: nothing may appear in it.
+    let out = Command::new(env!("CARGO_BIN_EXE_tcfcal"))
+        .args(["calibrate", "--seed", "2", "--json", "--no-history"])
+        .env("XDG_DATA_HOME", &dir)
+        .env("APPDATA", &dir)
+        .env("HOME", &dir)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("the tcfcal binary runs");
+    json_of(&out);
+    fn files_under(dir: &std::path::Path) -> Vec<std::path::PathBuf> {
+        std::fs::read_dir(dir)
+            .into_iter()
+            .flatten()
+            .flatten()
+            .flat_map(|e| {
+                let path = e.path();
+                if path.is_dir() {
+                    files_under(&path)
+                } else {
+                    vec![path]
+                }
+            })
+            .collect()
+    }
+    assert_eq!(files_under(&dir), Vec::<std::path::PathBuf>::new());
+    // Where to record and "record nothing" together are refused before the run.
     let db = dir.join("h.sqlite");
-    json_of(&tcfcal(&[
+    let out = tcfcal(&[
         "calibrate",
         "--seed",
         "2",
-        "--json",
         "--no-history",
         "--db",
         db.to_str().unwrap(),
-    ]));
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("--no-history") && stderr.contains("--db"),
+        "{stderr}"
+    );
     assert!(!db.exists());
 }
 

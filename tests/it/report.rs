@@ -352,8 +352,9 @@ fn bad_input_is_refused_and_nothing_is_written() {
         "--out",
         unwritable.to_str().unwrap(),
     ]);
-    assert_eq!(run.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&run.stderr).contains("cannot write"));
+    // Checked before the report is made (issue 22: outputs are checked before the work).
+    assert_eq!(run.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&run.stderr).contains("does not exist; create it"));
     assert!(!unwritable.exists());
     let leftovers: Vec<_> = std::fs::read_dir(&dir)
         .unwrap()

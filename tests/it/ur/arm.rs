@@ -237,8 +237,8 @@ fn the_state_stream_carries_the_arms_kinematics_and_configuration() {
     let dh_a = 5 + 96 + 96 + 40;
     assert_eq!(f64_at(&cfg, dh_a + 16), -0.57155, "a3");
     assert!((f64_at(&cfg, dh_a + 48) - 0.1807).abs() < 1e-12, "d1");
-    // URCL's RobotType: UR10 = 3.
-    assert_eq!(i32_at(&cfg, dh_a + 192 + 8), 3);
+    // URCL's RobotType (include/ur_client_library/ur/datatypes.h): UR10 = 2.
+    assert_eq!(i32_at(&cfg, dh_a + 192 + 8), 2);
 }
 
 /// Connects to the dashboard and answers each line.
