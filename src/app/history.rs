@@ -138,6 +138,9 @@ impl Model {
                 path.display()
             )),
             Some(TraceState::None) => self.refuse("no trace was kept for this run"),
+            Some(TraceState::InPlant) => self.refuse(
+                "this run's trace is in the plant history: open the plant view of the History screen",
+            ),
             None => self.refuse("that row is no longer in the history; press Refresh"),
         }
     }

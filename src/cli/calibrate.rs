@@ -343,6 +343,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         super::print_out(&job_table(&job));
     }
     record_job(&mut recorder, &cell, &run, study.as_ref(), &trace)?;
+    recorder.send_waiting();
     match &run.result {
         Ok(_) => Ok(()),
         Err(error) => Err(Failure::Procedure(format!(

@@ -302,6 +302,7 @@ pub fn run(host: &str, args: &super::calibrate::Args, r: &RobotArgs) -> Result<(
         Err(e) => Entry::failed(EntryKind::of_calibration(kind), &e.to_string(), &ids, 0),
     };
     recorder.record(entry, Some(&trace))?;
+    recorder.send_waiting();
     result
         .map(|_| ())
         .map_err(|e| Failure::Procedure(format!("the recalibration failed: {e}")))

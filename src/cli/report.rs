@@ -7,7 +7,7 @@ use std::path::PathBuf;
 
 use super::Failure;
 use crate::files::trace::TraceFile;
-use crate::history::{Filter, HistoryDb};
+use crate::history::{Filter, Location};
 use crate::report::{self, ReportError, ReportInput};
 use crate::session::SessionFile;
 
@@ -24,11 +24,12 @@ pub struct Args {
     /// beam-plane plots
     #[arg(long, value_name = "FILE")]
     trace: Option<PathBuf>,
-    /// The history to take the session's tool's dated calibrations and drift from (default:
-    /// history.sqlite in the platform's data folder, when there is one); without --trace, the
-    /// latest recorded calibration's trace gives the plots
-    #[arg(long, value_name = "PATH", conflicts_with = "no_history")]
-    db: Option<PathBuf>,
+    /// The history to take the session's tool's dated calibrations and drift from: a file
+    /// (default: history.sqlite in the platform's data folder, when there is one) or a plant
+    /// history's postgresql:// URI (the session's cell and tool, recorded on any laptop);
+    /// without --trace, the latest recorded calibration's trace gives the plots
+    #[arg(long, value_name = "PATH|URI", conflicts_with = "no_history")]
+    db: Option<std::ffi::OsString>,
     /// Only what the session holds: no history
     #[arg(long)]
     no_history: bool,
@@ -40,7 +41,8 @@ pub fn run(args: &Args) -> Result<(), Failure> {
     if let Some(trace) = &args.trace {
         inputs.push(("--trace", trace));
     }
-    if let Some(db) = &args.db {
+    let location = super::history::location(&args.db)?;
+    if let Some(Location::Laptop(db)) = &location {
         inputs.push(("--db", db));
     }
     crate::files::refuse_output_over_input("--out", &args.out, &inputs)
@@ -52,25 +54,49 @@ pub fn run(args: &Args) -> Result<(), Failure> {
     };
     let mut input = ReportInput::from_session(&session, trace, &args.session.display().to_string())
         .map_err(|e| Failure::BadInput(e.to_string()))?;
-    let history = match (&args.db, args.no_history) {
+    let history = match (location, args.no_history) {
         (_, true) => None,
-        (Some(path), false) if !path.is_file() => {
+        (Some(Location::Laptop(path)), false) if !path.is_file() => {
             return Err(Failure::BadInput(format!(
                 "no history at {}: give the history file the runs were recorded in, or --no-history",
                 path.display()
             )));
         }
-        (Some(path), false) => Some(path.clone()),
+        (Some(location), false) => Some(location),
         // The platform's history, if this machine has recorded anything.
-        (None, false) => crate::history::default_path().filter(|p| p.is_file()),
+        (None, false) => crate::history::default_path()
+            .filter(|p| p.is_file())
+            .map(Location::Laptop),
     };
-    if let Some(path) = history {
+    if let Some(location) = history {
         // Read only: the report never creates, migrates or writes the history.
-        let entries = HistoryDb::open_read_only(&path)
-            .and_then(|db| db.entries(&Filter::tool(session.identifiers.tool.clone())))
+        let mut store = crate::history::store::open_to_read(&location)
             .map_err(|e| Failure::BadInput(e.to_string()))?;
-        crate::files::refuse_output_over_input("--out", &args.out, &[("the history", &path)])
-            .map_err(Failure::BadInput)?;
+        let mut filter = Filter::tool(session.identifiers.tool.clone());
+        if store.is_plant() {
+            // In the plant, tools of the same name stand in many cells.
+            filter.cell = Some(session.identifiers.cell.clone());
+        }
+        let mut entries = store
+            .entries(&filter)
+            .map_err(|e| Failure::BadInput(e.to_string()))?;
+        if let Location::Laptop(path) = &location {
+            crate::files::refuse_output_over_input("--out", &args.out, &[("the history", path)])
+                .map_err(Failure::BadInput)?;
+        }
+        // The newest calibration's trace from the plant, fetched for the plots.
+        if store.is_plant()
+            && input.last_trace.is_none()
+            && let Some(cache) = crate::files::data_folder().map(|d| d.join("plant-traces"))
+            && let Some(newest) = entries.iter_mut().rev().find(|e| {
+                e.trace_in_plant && crate::report::ReportCalibration::of_entry(e).is_some()
+            })
+        {
+            match store.trace_file(newest, &cache) {
+                Ok(path) => newest.trace = Some(path),
+                Err(e) => eprintln!("tcfcal: the report has no run plots: {e}"),
+            }
+        }
         for entry in &entries {
             if let Some(trace) = &entry.trace {
                 crate::files::refuse_output_over_input(
@@ -81,7 +107,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
                 .map_err(Failure::BadInput)?;
             }
         }
-        input.add_history(&entries, &path.display().to_string());
+        input.add_history(&entries, &store.shown());
     }
     report::write(&input, &args.out).map_err(|e| match e {
         ReportError::Write(e) => Failure::Procedure(e.to_string()),

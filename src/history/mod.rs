@@ -8,41 +8,69 @@
 //! runs in WAL mode with a busy timeout, so a second instance (the app and a `tcfcal
 //! calibrate` at once) or a crash loses nothing. This module knows no window and no robot.
 
+pub mod outbox;
+pub mod plant;
+pub mod recording;
+mod row;
+mod run_id;
 mod schema;
+pub mod store;
 pub mod time;
+mod traces;
 
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use nalgebra::{Isometry3, Translation3};
+use nalgebra::Isometry3;
 use rusqlite::{Connection, OpenFlags, params};
 
 use crate::files::trace::TraceFile;
 use crate::procedure::{CalibrationKind, CalibrationResult, CommissioningResult, Estimator};
 use crate::workflow::Identifiers;
 
+pub use row::Row;
+pub use run_id::RunId;
 pub use schema::{APPLICATION_ID, latest_version};
+pub use store::{HistoryStore, Location, OverviewRow};
 pub use time::{now_unix_s, rfc3339};
 
 /// The database's file name in the data folder.
 pub const FILE_NAME: &str = "history.sqlite";
 /// The folder beside the database that keeps the recorded runs' traces.
 pub const TRACE_FOLDER: &str = "traces";
-/// How many traces of one second, kind and tool get their own name.
-const MAX_TRACE_NAMES: u32 = 10_000;
-/// How long a write waits for another instance's write to end.
+/// How long opening waits for another instance's write to end.
 const BUSY_TIMEOUT: Duration = Duration::from_secs(10);
+/// One wait inside SQLite while recording into a busy history.
+const BUSY_STEP: Duration = Duration::from_millis(250);
+/// How long recording a run waits, in all, for a busy history before the run is kept in the
+/// queue of waiting runs instead ([`outbox`]).
+pub const RECORD_PATIENCE: Duration = Duration::from_secs(30);
 
-/// An SQLite `file:` URI for a path, with the characters a URI reserves escaped.
+/// An SQLite `file:` URI for a path: every byte but letters, digits and `/._~-` escaped, so
+/// a folder named with a Latin-1 byte (`caf\xe9`) or a path that starts with `//` (which a
+/// URI would read as a host) opens the file the path names.
 fn file_uri(path: &Path) -> String {
-    let text = path.to_string_lossy();
+    #[cfg(unix)]
+    let bytes = {
+        use std::os::unix::ffi::OsStrExt;
+        path.as_os_str().as_bytes().to_vec()
+    };
+    // Windows: SQLite wants forward slashes, and `file:///C:/...` for a drive.
+    #[cfg(not(unix))]
+    let bytes = path.to_string_lossy().replace('\\', "/").into_bytes();
     let mut out = String::from("file:");
-    for c in text.chars() {
-        match c {
-            '%' | '?' | '#' => out += &format!("%{:02X}", c as u32),
-            // Windows paths: SQLite wants forward slashes in a URI.
-            '\\' if cfg!(windows) => out.push('/'),
-            c => out.push(c),
+    if bytes.starts_with(b"/") {
+        // An empty authority, then the absolute path as it is (`//tmp` stays a path).
+        out.push_str("//");
+    } else if cfg!(windows) && bytes.get(1) == Some(&b':') {
+        out.push_str("///");
+    }
+    for b in bytes {
+        let plain = b.is_ascii_alphanumeric() || b"/._~-".contains(&b);
+        if plain || (cfg!(windows) && b == b':') {
+            out.push(char::from(b));
+        } else {
+            out += &format!("%{b:02X}");
         }
     }
     out
@@ -102,6 +130,57 @@ pub enum HistoryError {
         id: i64,
         problem: String,
     },
+    #[error(
+        "{path} is on a read-only file system (or this user may not write there): nothing can \
+         be recorded in it; choose a history on a writable disk with --db (reading it works: \
+         tcfcal history --db {path})"
+    )]
+    ReadOnly { path: String },
+    #[error("the history {path} stayed busy for {seconds} s (another tcfcal or a backup holds it)")]
+    Busy { path: String, seconds: u64 },
+    /// The plant history cannot be reached now: runs wait on the laptop.
+    #[error("{why}")]
+    PlantUnreachable { target: String, why: String },
+    /// The plant history refused this user, this database or this certificate: waiting will
+    /// not help.
+    #[error("the plant history {target}: {why}")]
+    PlantRefused { target: String, why: String },
+    #[error(
+        "{target} is not a tcfcal plant history ({why}); it was left as it is: the database's \
+         owner creates one with `tcfcal history init --db {target}` (docs/plant-history.md)"
+    )]
+    PlantForeign { target: String, why: String },
+    #[error(
+        "the plant history {target} has schema version {version}, written by {written_by}; \
+         this build (tcfcal {}) reads up to version {}: it was left as it is; install tcfcal \
+         {written_by} or newer on this laptop",
+        env!("CARGO_PKG_VERSION"),
+        plant::schema::latest_version()
+    )]
+    PlantNewer {
+        target: String,
+        version: i64,
+        written_by: String,
+    },
+    #[error(
+        "the plant history {target} has schema version {version}, older than this build's {}: \
+         the database's owner migrates it with `tcfcal history init --db {target}`",
+        plant::schema::latest_version()
+    )]
+    PlantOlder { target: String, version: i64 },
+    #[error("the plant history {target}: {why}")]
+    Plant { target: String, why: String },
+}
+
+impl HistoryError {
+    /// Whether trying again later may succeed (the server or the file will be back), so a run
+    /// waits on the laptop instead of failing.
+    pub fn is_transient(&self) -> bool {
+        matches!(
+            self,
+            HistoryError::PlantUnreachable { .. } | HistoryError::Busy { .. }
+        )
+    }
 }
 
 /// What kind of run a row records.
@@ -177,7 +256,7 @@ impl Verdict {
         }
     }
 
-    fn from_name(name: &str) -> Option<Self> {
+    pub fn from_name(name: &str) -> Option<Self> {
         [Verdict::Within, Verdict::Outside, Verdict::Failed]
             .into_iter()
             .find(|v| v.name() == name)
@@ -195,6 +274,9 @@ impl Verdict {
 /// One recorded run.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Entry {
+    /// The run's id, unique across the plant (none in a file of an older build read without
+    /// migrating it).
+    pub run_id: Option<RunId>,
     pub kind: EntryKind,
     /// When the run finished, seconds since 1970-01-01 UTC ([`rfc3339`] prints it).
     pub time_unix_s: i64,
@@ -223,8 +305,11 @@ pub struct Entry {
     pub repeatability_mm: Option<f64>,
     /// A line for people: the beam angle of a commissioning, what a check did.
     pub note: String,
-    /// The run's trace, if one was kept (it may have been deleted since: [`Entry::trace_state`]).
+    /// The run's trace on this computer, if one was kept (it may have been deleted since:
+    /// [`Entry::trace_state`]).
     pub trace: Option<PathBuf>,
+    /// The plant history holds this run's trace ([`HistoryStore::trace`] fetches it).
+    pub trace_in_plant: bool,
     /// Why the run failed (verdict [`Verdict::Failed`]).
     pub error: Option<String>,
     /// The build that recorded the run, e.g. "tcfcal 0.1.0".
@@ -239,11 +324,14 @@ pub enum TraceState {
     Present(PathBuf),
     /// The file was moved or deleted since.
     Missing(PathBuf),
+    /// Kept in the plant history, fetched when opened.
+    InPlant,
 }
 
 impl Entry {
     fn blank(kind: EntryKind, ids: &Identifiers, time_unix_s: i64) -> Self {
         Entry {
+            run_id: None,
             kind,
             time_unix_s,
             cell: ids.cell.clone(),
@@ -262,6 +350,7 @@ impl Entry {
             repeatability_mm: None,
             note: String::new(),
             trace: None,
+            trace_in_plant: false,
             error: None,
             software: crate::software_version(),
         }
@@ -352,6 +441,7 @@ impl Entry {
     /// Whether the trace is there to open (looks at the disk).
     pub fn trace_state(&self) -> TraceState {
         match &self.trace {
+            None if self.trace_in_plant => TraceState::InPlant,
             None => TraceState::None,
             Some(path) if path.is_file() => TraceState::Present(path.clone()),
             Some(path) => TraceState::Missing(path.clone()),
@@ -359,12 +449,19 @@ impl Entry {
     }
 }
 
-/// Which rows [`HistoryDb::entries`] returns; empty fields match everything.
+/// Which rows [`HistoryStore::entries`] returns; empty fields match everything.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Filter {
     pub tool: Option<String>,
     pub cell: Option<String>,
+    pub sensor: Option<String>,
     pub kind: Option<EntryKind>,
+    /// Runs at or after this instant (unix seconds).
+    pub since_unix_s: Option<i64>,
+    /// Runs before this instant (unix seconds).
+    pub until_unix_s: Option<i64>,
+    /// Only the newest this many of the matching runs (still oldest first).
+    pub newest: Option<usize>,
 }
 
 impl Filter {
@@ -376,10 +473,14 @@ impl Filter {
     }
 }
 
-/// An open history database.
+/// An open laptop history: the SQLite database and its trace folder.
 pub struct HistoryDb {
     connection: Connection,
     path: PathBuf,
+    /// Whether it was opened to write (it may then record, and cleaned its trace folder).
+    writable: bool,
+    /// How long recording waits for a busy file ([`RECORD_PATIENCE`]).
+    patience: Duration,
     /// The schema version of the file: a file opened only to read is not migrated, so an
     /// older one lacks the later columns.
     version: i64,
@@ -447,13 +548,68 @@ impl std::fmt::Debug for HistoryDb {
     }
 }
 
+/// What the trace folder held that no run accounts for: what a killed run leaves.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Leftovers {
+    /// Removed when the history was opened to write: half-written temporary files and
+    /// empty files under a trace's name, which hold nothing.
+    pub removed: Vec<PathBuf>,
+    /// Complete traces that no row and no waiting run points to (a run killed between its
+    /// trace and its row): kept, and listed.
+    pub unrecorded: Vec<PathBuf>,
+    /// Leftovers a read-only open could not remove (the next recording run removes them).
+    pub to_remove: Vec<PathBuf>,
+}
+
+/// Whether an SQLite error says another connection holds the database.
+fn is_busy(e: &rusqlite::Error) -> bool {
+    matches!(
+        e.sqlite_error_code(),
+        Some(rusqlite::ErrorCode::DatabaseBusy | rusqlite::ErrorCode::DatabaseLocked)
+    )
+}
+
+/// Whether this process may write `path` (or create it in its folder): false on read-only
+/// media and for a file or folder this user may not write.
+fn writable(path: &Path) -> bool {
+    if path.is_file() {
+        return std::fs::OpenOptions::new().append(true).open(path).is_ok();
+    }
+    let folder = path
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    // The nearest folder that exists decides (the history may create the rest).
+    let existing = folder.ancestors().find(|d| d.is_dir());
+    let Some(existing) = existing else {
+        return true;
+    };
+    let probe = existing.join(format!(".tcfcal-write-probe-{}", std::process::id()));
+    match std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(&probe)
+    {
+        Ok(_) => {
+            let _ = std::fs::remove_file(&probe);
+            true
+        }
+        Err(e) => e.kind() == std::io::ErrorKind::AlreadyExists,
+    }
+}
+
 impl HistoryDb {
     /// Opens the history at `path`, creating it (and its folder) if needed and migrating an
-    /// older one. A file of a newer build or of another program is refused and left as it is.
+    /// older one. A file of a newer build or of another program is refused and left as it
+    /// is, and so is a history on read-only media. Leftovers of killed runs in its trace
+    /// folder are removed ([`HistoryDb::leftovers`] says which).
     pub fn open(path: &Path) -> Result<Self, HistoryError> {
         let shown = path.display().to_string();
         schema::check_header(path)?;
         let existed = path.is_file();
+        if !writable(path) {
+            return Err(HistoryError::ReadOnly { path: shown });
+        }
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir).map_err(|source| HistoryError::Io {
                 path: dir.display().to_string(),
@@ -488,12 +644,15 @@ impl HistoryDb {
         connection
             .pragma_update(None, "synchronous", "NORMAL")
             .map_err(sql)?;
-        Ok(HistoryDb {
+        let db = HistoryDb {
             connection,
             path: path.to_owned(),
+            writable: true,
+            patience: RECORD_PATIENCE,
             version: schema::latest_version(),
             _snapshot: None,
-        })
+        };
+        Ok(db)
     }
 
     /// Opens an existing history only to read it (listing, the report): never creates a file
@@ -595,6 +754,8 @@ impl HistoryDb {
         Ok(HistoryDb {
             connection,
             path: path.to_owned(),
+            writable: false,
+            patience: RECORD_PATIENCE,
             version: inspected.version,
             _snapshot: snapshot,
         })
@@ -602,12 +763,7 @@ impl HistoryDb {
 
     /// Opens the history in the platform's data folder.
     pub fn open_default() -> Result<Self, HistoryError> {
-        let path = default_path().ok_or_else(|| HistoryError::Io {
-            path: "the data folder".into(),
-            source: std::io::Error::other(
-                "no home folder is set (HOME, XDG_DATA_HOME or APPDATA); choose a file with --db",
-            ),
-        })?;
+        let path = default_path().ok_or_else(no_data_folder)?;
         Self::open(&path)
     }
 
@@ -617,10 +773,7 @@ impl HistoryDb {
 
     /// The folder where recorded runs' traces are kept: `traces` beside the database.
     pub fn trace_folder(&self) -> PathBuf {
-        self.path
-            .parent()
-            .unwrap_or(Path::new("."))
-            .join(TRACE_FOLDER)
+        trace_folder_of(&self.path)
     }
 
     fn sql_error(&self, e: rusqlite::Error) -> HistoryError {
@@ -630,137 +783,164 @@ impl HistoryDb {
         }
     }
 
-    /// Records a run. With a trace, writes it first (atomically) to
-    /// `traces/<time>-<kind>-<tool>.json` beside the database and points the row at it.
-    /// Returns the entry as stored.
+    /// What killed runs left in the trace folder. Opened to write, the history removes the
+    /// temporary and empty files here (`removed`); read only, it lists them (`to_remove`).
+    /// Complete traces without a row are listed, never removed.
+    pub fn leftovers(&self) -> Result<Leftovers, HistoryError> {
+        let mut known: std::collections::HashSet<PathBuf> = std::collections::HashSet::new();
+        let base = self.path.parent().unwrap_or(Path::new("")).to_owned();
+        let mut statement = self
+            .connection
+            .prepare("SELECT trace_path FROM runs WHERE trace_path IS NOT NULL")
+            .map_err(|e| self.sql_error(e))?;
+        let rows = statement
+            .query_map([], |r| r.get::<_, String>(0))
+            .map_err(|e| self.sql_error(e))?;
+        for row in rows {
+            known.insert(base.join(row.map_err(|e| self.sql_error(e))?));
+        }
+        known.extend(outbox::Outbox::beside(&self.path).trace_paths());
+        Ok(traces::leftovers(
+            &self.trace_folder(),
+            &known,
+            self.writable,
+        ))
+    }
+
+    /// Records a run: its trace first (complete under its name, or not at all) as
+    /// `traces/<time>-<kind>-<tool>.json` beside the database, then its row. A run whose id
+    /// is already here is not recorded twice. Returns the entry as stored.
     pub fn record(
         &mut self,
         entry: &Entry,
         trace: Option<&TraceFile>,
     ) -> Result<Entry, HistoryError> {
         let mut entry = entry.clone();
+        if entry.run_id.is_none() {
+            entry.run_id = Some(RunId::new().map_err(|source| HistoryError::Io {
+                path: self.path.display().to_string(),
+                source,
+            })?);
+        }
         if let Some(trace) = trace {
             entry.trace = Some(self.keep_trace(&entry, trace)?);
         }
-        let pose = entry.flange_from_tool.map(|p| {
-            let t = p.translation.vector;
-            let q = p.rotation.quaternion();
-            [t.x, t.y, t.z, q.w, q.i, q.j, q.k]
-        });
-        let pose_at = |i: usize| pose.map(|p| p[i]);
+        self.insert(&entry, &|_| {})?;
+        Ok(entry)
+    }
+
+    /// Writes a run's trace into the trace folder under a name of its own.
+    pub fn keep_trace(&self, entry: &Entry, trace: &TraceFile) -> Result<PathBuf, HistoryError> {
+        let text = serde_json::to_vec(trace).map_err(|e| {
+            HistoryError::Trace(crate::files::FileError::Field {
+                path: self.trace_folder().display().to_string(),
+                field: "(trace)".into(),
+                problem: e.to_string(),
+            })
+        })?;
+        traces::keep(&self.trace_folder(), &traces::stem(entry), &text)
+    }
+
+    /// Inserts the row of an entry whose trace (if any) is already in place, waiting while
+    /// another process writes (saying so through `waiting`), up to its patience
+    /// ([`RECORD_PATIENCE`] unless set); then
+    /// [`HistoryError::Busy`]. An entry whose run id is already here is left alone.
+    pub fn insert(&mut self, entry: &Entry, waiting: &dyn Fn(&str)) -> Result<(), HistoryError> {
+        let base = self.path.parent().unwrap_or(Path::new("")).to_owned();
         // Traces in the trace folder are stored relative to the database, so the folder can
         // be moved or backed up whole.
         let trace_path = entry.trace.as_ref().map(|p| {
-            p.strip_prefix(self.path.parent().unwrap_or(Path::new("")))
+            p.strip_prefix(&base)
                 .unwrap_or(p)
                 .to_string_lossy()
                 .into_owned()
         });
+        let row = Row::of(entry, trace_path);
+        let started = std::time::Instant::now();
+        let mut said = false;
+        // Short waits inside SQLite, so the wait is said at once and its length is ours.
         self.connection
-            .execute(
-                "INSERT INTO runs (kind, time_unix_s, cell, sensor, tool, estimator,
-                    tcf_x_mm, tcf_y_mm, tcf_z_mm, tcf_qw, tcf_qx, tcf_qy, tcf_qz,
+            .busy_timeout(BUSY_STEP)
+            .map_err(|e| self.sql_error(e))?;
+        let outcome = loop {
+            let outcome = self.connection.execute(
+                "INSERT OR IGNORE INTO runs (run_id, kind, time_unix_s, cell, sensor, tool,
+                    estimator, tcf_x_mm, tcf_y_mm, tcf_z_mm, tcf_qw, tcf_qx, tcf_qy, tcf_qz,
                     deviation_position_mm, deviation_axis_deg, tolerance_mm, tolerance_deg,
                     verdict, repeat_runs, repeatability_mm, note, trace_path, software, error,
                     change_position_mm, change_axis_deg)
                  VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16,
-                    ?17, ?18, ?19, ?20, ?21, ?22, ?23, ?24, ?25, ?26)",
+                    ?17, ?18, ?19, ?20, ?21, ?22, ?23, ?24, ?25, ?26, ?27)",
                 params![
-                    entry.kind.name(),
-                    entry.time_unix_s,
-                    entry.cell,
-                    entry.sensor,
-                    entry.tool,
-                    entry.estimator.map(Estimator::key),
-                    pose_at(0),
-                    pose_at(1),
-                    pose_at(2),
-                    pose_at(3),
-                    pose_at(4),
-                    pose_at(5),
-                    pose_at(6),
-                    entry.deviation_position_mm,
-                    entry.deviation_axis_deg,
-                    entry.tolerance_mm,
-                    entry.tolerance_deg,
-                    entry.verdict.name(),
-                    entry.repeat_runs,
-                    entry.repeatability_mm,
-                    entry.note,
-                    trace_path,
-                    entry.software,
-                    entry.error,
-                    entry.change_position_mm,
-                    entry.change_axis_deg,
+                    row.run_id,
+                    row.kind,
+                    row.time_unix_s,
+                    row.cell,
+                    row.sensor,
+                    row.tool,
+                    row.estimator,
+                    row.pose[0],
+                    row.pose[1],
+                    row.pose[2],
+                    row.pose[3],
+                    row.pose[4],
+                    row.pose[5],
+                    row.pose[6],
+                    row.deviation[0],
+                    row.deviation[1],
+                    row.tolerance[0],
+                    row.tolerance[1],
+                    row.verdict,
+                    row.repeat_runs,
+                    row.repeatability_mm,
+                    row.note,
+                    row.trace_path,
+                    row.software,
+                    row.error,
+                    row.change[0],
+                    row.change[1],
                 ],
-            )
-            .map_err(|e| self.sql_error(e))?;
-        Ok(entry)
-    }
-
-    fn keep_trace(&self, entry: &Entry, trace: &TraceFile) -> Result<PathBuf, HistoryError> {
-        let folder = self.trace_folder();
-        std::fs::create_dir_all(&folder).map_err(|source| HistoryError::Io {
-            path: folder.display().to_string(),
-            source,
-        })?;
-        let tool: String = entry
-            .tool
-            .chars()
-            .map(|c| {
-                if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
-                    c
-                } else {
-                    '-'
-                }
-            })
-            .take(40)
-            .collect();
-        let tool = if tool.trim_matches('-').is_empty() {
-            "unnamed".into()
-        } else {
-            tool
-        };
-        let stem = format!(
-            "{}-{}-{tool}",
-            time::compact(entry.time_unix_s),
-            entry.kind.name()
-        );
-        // Two runs in the same second (or two instances at once) get distinct files: the name
-        // is taken by creating it exclusively, which only one process can do, and the trace
-        // then replaces that empty file atomically.
-        for n in 1..=MAX_TRACE_NAMES {
-            let path = match n {
-                1 => folder.join(format!("{stem}.json")),
-                n => folder.join(format!("{stem}-{n}.json")),
-            };
-            match std::fs::OpenOptions::new()
-                .write(true)
-                .create_new(true)
-                .open(&path)
-            {
-                Ok(_) => {
-                    if let Err(e) = trace.write(&path) {
-                        let _ = std::fs::remove_file(&path);
-                        return Err(e.into());
+            );
+            match outcome {
+                Ok(_) => break Ok(()),
+                Err(e) if is_busy(&e) && started.elapsed() < self.patience => {
+                    if !said {
+                        waiting(&format!(
+                            "the history {} is busy (another tcfcal or a backup is writing to it): waiting up to {} s to record the run",
+                            self.path.display(),
+                            self.patience.as_secs()
+                        ));
+                        said = true;
                     }
-                    return Ok(path);
                 }
-                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
-                Err(source) => {
-                    return Err(HistoryError::Io {
-                        path: path.display().to_string(),
-                        source,
+                Err(e) if is_busy(&e) => {
+                    break Err(HistoryError::Busy {
+                        path: self.path.display().to_string(),
+                        seconds: started.elapsed().as_secs(),
                     });
                 }
+                Err(e) => break Err(self.sql_error(e)),
             }
-        }
-        Err(HistoryError::Io {
-            path: folder.display().to_string(),
-            source: std::io::Error::other(format!(
-                "{MAX_TRACE_NAMES} traces named {stem} already; move old traces away"
-            )),
-        })
+        };
+        let _ = self.connection.busy_timeout(BUSY_TIMEOUT);
+        outcome
+    }
+
+    /// How long [`HistoryDb::insert`] waits for a busy file.
+    pub fn set_patience(&mut self, patience: Duration) {
+        self.patience = patience;
+    }
+
+    /// Whether a run of this id is recorded here.
+    pub fn contains(&self, run_id: &RunId) -> Result<bool, HistoryError> {
+        self.connection
+            .query_row(
+                "SELECT count(*) FROM runs WHERE run_id = ?1",
+                [run_id.as_str()],
+                |r| r.get::<_, i64>(0),
+            )
+            .map(|n| n > 0)
+            .map_err(|e| self.sql_error(e))
     }
 
     /// The rows that match `filter`, oldest first.
@@ -772,6 +952,7 @@ impl HistoryDb {
         } else {
             "NULL, NULL"
         };
+        let run_id = if self.version >= 4 { "run_id" } else { "NULL" };
         let mut statement = self
             .connection
             .prepare(&format!(
@@ -779,18 +960,26 @@ impl HistoryDb {
                     tcf_x_mm, tcf_y_mm, tcf_z_mm, tcf_qw, tcf_qx, tcf_qy, tcf_qz,
                     deviation_position_mm, deviation_axis_deg, tolerance_mm, tolerance_deg,
                     verdict, repeat_runs, repeatability_mm, note, trace_path, software, {error},
-                    {change}
+                    {change}, {run_id}
                  FROM runs
                  WHERE (?1 IS NULL OR tool = ?1) AND (?2 IS NULL OR cell = ?2)
-                    AND (?3 IS NULL OR kind = ?3)
+                    AND (?3 IS NULL OR kind = ?3) AND (?4 IS NULL OR sensor = ?4)
+                    AND (?5 IS NULL OR time_unix_s >= ?5) AND (?6 IS NULL OR time_unix_s < ?6)
                  ORDER BY time_unix_s, id"
             ))
             .map_err(|e| self.sql_error(e))?;
         let base = self.path.parent().unwrap_or(Path::new("")).to_owned();
         let rows = statement
             .query_map(
-                params![filter.tool, filter.cell, filter.kind.map(EntryKind::name)],
-                |r| Ok((r.get::<_, i64>(0)?, RawRow::read(r)?)),
+                params![
+                    filter.tool,
+                    filter.cell,
+                    filter.kind.map(EntryKind::name),
+                    filter.sensor,
+                    filter.since_unix_s,
+                    filter.until_unix_s
+                ],
+                |r| Ok((r.get::<_, i64>(0)?, read_row(r)?)),
             )
             .map_err(|e| self.sql_error(e))?;
         let mut entries = Vec::new();
@@ -819,128 +1008,50 @@ impl HistoryDb {
     }
 }
 
-/// A row as SQLite returns it, before its texts are checked.
-struct RawRow {
-    kind: String,
-    time_unix_s: i64,
-    cell: String,
-    sensor: String,
-    tool: String,
-    estimator: Option<String>,
-    pose: [Option<f64>; 7],
-    deviation: [Option<f64>; 2],
-    change: [Option<f64>; 2],
-    tolerance: [Option<f64>; 2],
-    verdict: String,
-    repeat_runs: Option<u32>,
-    repeatability_mm: Option<f64>,
-    note: String,
-    trace_path: Option<String>,
-    software: String,
-    error: Option<String>,
+/// The trace folder of the history at `path`: `traces` beside it.
+pub fn trace_folder_of(path: &Path) -> PathBuf {
+    path.parent().unwrap_or(Path::new(".")).join(TRACE_FOLDER)
 }
 
-impl RawRow {
-    fn read(r: &rusqlite::Row<'_>) -> rusqlite::Result<Self> {
-        Ok(RawRow {
-            kind: r.get(1)?,
-            time_unix_s: r.get(2)?,
-            cell: r.get(3)?,
-            sensor: r.get(4)?,
-            tool: r.get(5)?,
-            estimator: r.get(6)?,
-            pose: [
-                r.get(7)?,
-                r.get(8)?,
-                r.get(9)?,
-                r.get(10)?,
-                r.get(11)?,
-                r.get(12)?,
-                r.get(13)?,
-            ],
-            deviation: [r.get(14)?, r.get(15)?],
-            tolerance: [r.get(16)?, r.get(17)?],
-            verdict: r.get(18)?,
-            repeat_runs: r.get(19)?,
-            repeatability_mm: r.get(20)?,
-            note: r.get(21)?,
-            trace_path: r.get(22)?,
-            software: r.get(23)?,
-            error: r.get(24)?,
-            change: [r.get(25)?, r.get(26)?],
-        })
+fn no_data_folder() -> HistoryError {
+    HistoryError::Io {
+        path: "the data folder".into(),
+        source: std::io::Error::other(
+            "no home folder is set (HOME, XDG_DATA_HOME or APPDATA); choose a file with --db",
+        ),
     }
+}
 
-    fn entry(self, base: &Path) -> Result<Entry, String> {
-        let kind = EntryKind::from_name(&self.kind)
-            .ok_or_else(|| format!("unknown kind `{}`", self.kind))?;
-        let estimator = match &self.estimator {
-            None => None,
-            Some(key) => {
-                Some(Estimator::from_key(key).ok_or_else(|| format!("unknown estimator `{key}`"))?)
-            }
-        };
-        let verdict = Verdict::from_name(&self.verdict)
-            .ok_or_else(|| format!("unknown verdict `{}`", self.verdict))?;
-        let flange_from_tool = match self.pose {
-            [
-                Some(x),
-                Some(y),
-                Some(z),
-                Some(w),
-                Some(i),
-                Some(j),
-                Some(k),
-            ] => Some(Isometry3::from_parts(
-                Translation3::new(x, y, z),
-                // Stored from a unit quaternion: kept exactly, not renormalised, once checked.
-                crate::files::trace::checked_unit_quaternion([w, i, j, k])
-                    .map_err(|why| format!("the TCF's quaternion (tcf_qw..tcf_qz) {why}"))?,
-            )),
-            [None, None, None, None, None, None, None] => None,
-            _ => return Err("the TCF is incomplete".into()),
-        };
-        if let Some(p) = &flange_from_tool
-            && !p.translation.vector.iter().all(|v| v.is_finite())
-        {
-            return Err("the TCF's position is not a finite number".into());
-        }
-        for (name, value) in [
-            ("deviation_position_mm", self.deviation[0]),
-            ("deviation_axis_deg", self.deviation[1]),
-            ("change_position_mm", self.change[0]),
-            ("change_axis_deg", self.change[1]),
-            ("tolerance_mm", self.tolerance[0]),
-            ("tolerance_deg", self.tolerance[1]),
-            ("repeatability_mm", self.repeatability_mm),
-        ] {
-            if value.is_some_and(|v| !v.is_finite()) {
-                return Err(format!("{name} is not a finite number"));
-            }
-        }
-        Ok(Entry {
-            kind,
-            time_unix_s: self.time_unix_s,
-            cell: self.cell,
-            sensor: self.sensor,
-            tool: self.tool,
-            estimator,
-            flange_from_tool,
-            deviation_position_mm: self.deviation[0],
-            deviation_axis_deg: self.deviation[1],
-            change_position_mm: self.change[0],
-            change_axis_deg: self.change[1],
-            tolerance_mm: self.tolerance[0],
-            tolerance_deg: self.tolerance[1],
-            verdict,
-            repeat_runs: self.repeat_runs,
-            repeatability_mm: self.repeatability_mm,
-            note: self.note,
-            trace: self.trace_path.map(|p| base.join(p)),
-            error: self.error,
-            software: self.software,
-        })
-    }
+/// A row as SQLite returns it (the columns in the order [`HistoryDb::entries`] selects).
+fn read_row(r: &rusqlite::Row<'_>) -> rusqlite::Result<Row> {
+    Ok(Row {
+        run_id: r.get(27)?,
+        kind: r.get(1)?,
+        time_unix_s: r.get(2)?,
+        cell: r.get(3)?,
+        sensor: r.get(4)?,
+        tool: r.get(5)?,
+        estimator: r.get(6)?,
+        pose: [
+            r.get(7)?,
+            r.get(8)?,
+            r.get(9)?,
+            r.get(10)?,
+            r.get(11)?,
+            r.get(12)?,
+            r.get(13)?,
+        ],
+        deviation: [r.get(14)?, r.get(15)?],
+        tolerance: [r.get(16)?, r.get(17)?],
+        verdict: r.get(18)?,
+        repeat_runs: r.get(19)?,
+        repeatability_mm: r.get(20)?,
+        note: r.get(21)?,
+        trace_path: r.get(22)?,
+        software: r.get(23)?,
+        error: r.get(24)?,
+        change: [r.get(25)?, r.get(26)?],
+    })
 }
 
 #[cfg(test)]

@@ -47,6 +47,14 @@ pub const MIGRATIONS: &[&str] = &[
     // reference): the drift plot's band applies to it.
     "ALTER TABLE runs ADD COLUMN change_position_mm REAL;
     ALTER TABLE runs ADD COLUMN change_axis_deg REAL;",
+    // v4: every run gets an id unique across the plant (a random UUID, version 4), so a run
+    // sent to the plant history, or recorded from the queue of waiting runs, is kept once.
+    // randomblob() is drawn anew for each row.
+    "ALTER TABLE runs ADD COLUMN run_id TEXT;
+    UPDATE runs SET run_id = lower(hex(randomblob(4)) || '-' || hex(randomblob(2)) || '-4'
+        || substr(hex(randomblob(2)), 2) || '-' || substr('89ab', 1 + (abs(random()) % 4), 1)
+        || substr(hex(randomblob(2)), 2) || '-' || hex(randomblob(6)));
+    CREATE UNIQUE INDEX runs_by_run_id ON runs (run_id);",
 ];
 
 /// The schema version this build writes.
@@ -68,23 +76,72 @@ pub fn check_header(path: &Path) -> Result<(), HistoryError> {
             });
         }
     };
-    let mut header = Vec::with_capacity(16);
+    let mut header = Vec::with_capacity(100);
     file.by_ref()
-        .take(16)
+        .take(100)
         .read_to_end(&mut header)
         .map_err(|source| HistoryError::Io {
             path: shown.clone(),
             source,
         })?;
     // An empty file is a database SQLite has not written yet.
-    if header.is_empty() || header == b"SQLite format 3\0" {
-        Ok(())
-    } else {
-        Err(HistoryError::Foreign {
+    if header.is_empty() {
+        return Ok(());
+    }
+    if !header.starts_with(b"SQLite format 3\0") {
+        return Err(HistoryError::Foreign {
             path: shown,
             why: "it is not an SQLite database".into(),
-        })
+        });
     }
+    let length = file
+        .metadata()
+        .map_err(|source| HistoryError::Io {
+            path: shown.clone(),
+            source,
+        })?
+        .len();
+    check_length(path, &header, length)
+}
+
+/// Refuses a file shorter than the pages its header counts (a copy cut short): SQLite's own
+/// checks pass a file that lacks only part of its last page. Only when no log (`-wal`,
+/// `-journal`) is beside it: while one is, a writer may be growing the file and the log
+/// holds what the file lacks (file format: sqlite.org/fileformat2.html, "The Database
+/// Header": the page size at offset 16, the page count at 28, valid when the number at 92
+/// equals the change counter at 24).
+fn check_length(path: &Path, header: &[u8], length: u64) -> Result<(), HistoryError> {
+    let sidecar = |suffix: &str| {
+        let mut name = path.as_os_str().to_owned();
+        name.push(suffix);
+        std::fs::metadata(std::path::PathBuf::from(name)).is_ok_and(|m| m.len() > 0)
+    };
+    if header.len() < 100 || sidecar("-wal") || sidecar("-journal") {
+        return Ok(());
+    }
+    let be16 = |at: usize| u32::from(u16::from_be_bytes([header[at], header[at + 1]]));
+    let be32 = |at: usize| {
+        u32::from_be_bytes([header[at], header[at + 1], header[at + 2], header[at + 3]])
+    };
+    let page_size = match be16(16) {
+        1 => 65_536,
+        n => n,
+    };
+    let pages = be32(28);
+    let valid = be32(92) == be32(24) && pages > 0;
+    if !valid || !(512..=65_536).contains(&page_size) || !page_size.is_power_of_two() {
+        return Ok(());
+    }
+    let expected = u64::from(pages) * u64::from(page_size);
+    if length < expected {
+        return Err(HistoryError::Damaged {
+            path: path.display().to_string(),
+            why: format!(
+                "the file is {length} bytes but its header counts {pages} pages of {page_size} bytes ({expected} bytes): it was cut short, an incomplete copy"
+            ),
+        });
+    }
+    Ok(())
 }
 
 /// Brings the database to the latest version, or refuses it unchanged: a newer version, or
@@ -95,6 +152,12 @@ pub fn migrate(connection: &mut Connection, shown: &str) -> Result<(), HistoryEr
         path: shown.to_owned(),
         source: e,
     };
+    // Up to date: nothing to write, so no write lock is taken (a history that another
+    // process is writing to opens at once).
+    let before = inspect(connection, shown)?;
+    if !before.fresh && before.version == latest_version() {
+        return Ok(());
+    }
     let transaction = connection
         .transaction_with_behavior(rusqlite::TransactionBehavior::Immediate)
         .map_err(|e| match e.sqlite_error_code() {

@@ -2,7 +2,7 @@
 //! leave the file as it was, and two writers at once.
 
 use super::*;
-use nalgebra::UnitQuaternion;
+use nalgebra::{Translation3, UnitQuaternion};
 
 /// A fresh folder for one test (removed first, so a rerun starts clean).
 fn temp_folder(name: &str) -> PathBuf {
@@ -24,6 +24,7 @@ fn ids(tool: &str) -> Identifiers {
 fn full_entry(trace: PathBuf) -> Entry {
     let rotation = UnitQuaternion::from_scaled_axis(nalgebra::Vector3::new(0.01, -0.02, 0.3));
     Entry {
+        run_id: Some(RunId::new().unwrap()),
         kind: EntryKind::Check,
         time_unix_s: 1_781_352_300,
         cell: "line 3, station 120".into(),
@@ -45,6 +46,7 @@ fn full_entry(trace: PathBuf) -> Entry {
         repeatability_mm: Some(0.0123),
         note: "the check found the tool out of tolerance".into(),
         trace: Some(trace),
+        trace_in_plant: false,
         error: Some("no cut on the Y beam".into()),
         software: "tcfcal 9.9.9".into(),
     }
@@ -90,7 +92,7 @@ fn a_new_file_gets_every_migration() {
 }
 
 /// The number of migrations, written out: a new one must come with a test of its own.
-const MIGRATIONS_LEN: i64 = 3;
+const MIGRATIONS_LEN: i64 = 4;
 
 /// A history an earlier build wrote: the version-1 SQL as it shipped (a frozen fixture, not
 /// today's schema code) opens in this build, migrated to the latest version in place, every
@@ -201,10 +203,91 @@ fn a_version_1_history_is_migrated_and_keeps_its_rows() {
         .query_row("PRAGMA user_version", [], |r| r.get(0))
         .unwrap();
     assert_eq!(version, MIGRATIONS_LEN);
-    check(db.entries(&Filter::default()).expect("rows read"));
+    let rows = db.entries(&Filter::default()).expect("rows read");
+    // Version 4 gave every old row a run id of its own.
+    let ids: std::collections::BTreeSet<_> = rows
+        .iter()
+        .map(|e| e.run_id.clone().expect("an id"))
+        .collect();
+    assert_eq!(ids.len(), 3);
+    check(rows);
 }
 
 /// A failed run keeps its kind, its error and its trace; it has no TCF.
+/// A run offered twice (a resend) is kept once.
+#[test]
+fn a_run_id_is_recorded_once() {
+    let dir = temp_folder("once");
+    let mut db = HistoryDb::open(&dir.join("h.sqlite")).unwrap();
+    let entry = full_entry(dir.join("t.json"));
+    db.record(&entry, None).unwrap();
+    db.record(&entry, None).unwrap();
+    db.insert(&entry, &|_| {}).unwrap();
+    assert_eq!(db.entries(&Filter::default()).unwrap(), vec![entry.clone()]);
+    assert!(db.contains(entry.run_id.as_ref().unwrap()).unwrap());
+}
+
+/// While a trace is written, no file under a trace's name is ever empty or partial: it
+/// appears whole (point 4 of issue 22).
+#[test]
+fn a_trace_appears_whole_or_not_at_all() {
+    let dir = temp_folder("whole");
+    let path = dir.join("h.sqlite");
+    let mut db = HistoryDb::open(&path).unwrap();
+    let mut trace = minimal_trace();
+    // A few MB, so that writing it takes a while.
+    trace.source = "x".repeat(4 << 20);
+    let folder = dir.join("traces");
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let watcher = {
+        let (folder, stop) = (folder.clone(), stop.clone());
+        std::thread::spawn(move || {
+            let mut looked = 0;
+            while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+                for e in std::fs::read_dir(&folder).into_iter().flatten().flatten() {
+                    let name = e.file_name().to_string_lossy().into_owned();
+                    if name.ends_with(".json") && !name.starts_with('.') {
+                        let len = e.metadata().map(|m| m.len()).unwrap_or(0);
+                        assert!(len > 4 << 20, "{name} seen with {len} bytes");
+                        looked += 1;
+                    }
+                }
+            }
+            looked
+        })
+    };
+    for _ in 0..5 {
+        db.record(
+            &Entry::blank(EntryKind::Commissioning, &ids("t"), 1),
+            Some(&trace),
+        )
+        .unwrap();
+    }
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    assert!(watcher.join().unwrap() > 0);
+}
+
+/// A history missing its last byte is refused before SQLite reads it, and left as it is.
+#[test]
+fn a_history_cut_short_is_damaged() {
+    let dir = temp_folder("short");
+    let path = history_of_many_pages(&dir);
+    let whole = std::fs::read(&path).unwrap();
+    std::fs::write(&path, &whole[..whole.len() - 1]).unwrap();
+    let before = std::fs::read(&path).unwrap();
+    for error in [
+        HistoryDb::open(&path).unwrap_err(),
+        HistoryDb::open_read_only(&path).unwrap_err(),
+    ] {
+        let text = error.to_string();
+        assert!(
+            matches!(error, HistoryError::Damaged { .. }) && text.contains("cut short"),
+            "{text}"
+        );
+    }
+    assert_eq!(std::fs::read(&path).unwrap(), before);
+}
+
 #[test]
 fn a_failed_run_is_kept_with_why() {
     let dir = temp_folder("failed");
@@ -233,7 +316,9 @@ fn every_field_round_trips() {
     assert_eq!(stored, entry);
     let mut commissioning = Entry::blank(EntryKind::Commissioning, &ids(""), -5);
     commissioning.note = "ε 90.010°".into();
-    db.record(&commissioning, None).unwrap();
+    // Given no run id, the history gives it one.
+    let commissioning = db.record(&commissioning, None).unwrap();
+    assert!(commissioning.run_id.is_some());
     drop(db);
     let db = HistoryDb::open(&path).unwrap();
     let back = db.entries(&Filter::default()).unwrap();
@@ -249,9 +334,11 @@ fn filters_pick_tool_kind_and_cell() {
     a.tool = "torch T1".into();
     a.kind = EntryKind::Calibration;
     let mut b = a.clone();
+    b.run_id = Some(RunId::new().unwrap());
     b.tool = "nozzle N4".into();
     b.time_unix_s += 10;
     let mut c = b.clone();
+    c.run_id = Some(RunId::new().unwrap());
     c.kind = EntryKind::Check;
     c.cell = "cell 9".into();
     for e in [&a, &b, &c] {

@@ -1,5 +1,5 @@
 //! Time stamps of the history: unix seconds (UTC) and their RFC 3339 text, without a date
-//! crate (the history needs only "now" and printing; it never parses dates).
+//! crate (the history needs "now", printing, and reading the dates of a filter).
 
 /// Seconds since 1970-01-01T00:00:00Z now (0 if the clock is before 1970).
 pub fn now_unix_s() -> i64 {
@@ -22,6 +22,57 @@ fn civil_from_days(days: i64) -> (i64, u32, u32) {
     let month = if mp < 10 { mp + 3 } else { mp - 9 } as u32;
     let year = yoe + era * 400 + i64::from(month <= 2);
     (year, month, day)
+}
+
+/// The day count since 1970-01-01 of a civil date (H. Hinnant's `days_from_civil`).
+fn days_from_civil(year: i64, month: u32, day: u32) -> i64 {
+    let y = if month <= 2 { year - 1 } else { year };
+    let era = y.div_euclid(400);
+    let yoe = y.rem_euclid(400);
+    let mp = i64::from((month + 9) % 12);
+    let doy = (153 * mp + 2) / 5 + i64::from(day) - 1;
+    let doe = yoe * 365 + yoe / 4 - yoe / 100 + doy;
+    era * 146_097 + doe - 719_468
+}
+
+/// Reads `2026-12-13` (midnight UTC) or `2026-12-13T12:05:00Z` / `2026-12-13T12:05Z` as unix
+/// seconds; `None` for anything else or a date that does not exist.
+pub fn parse_utc(text: &str) -> Option<i64> {
+    let (date, time) = match text.split_once(['T', ' ']) {
+        Some((d, t)) => (
+            d,
+            Some(t.strip_suffix('Z').or_else(|| t.strip_suffix(" UTC"))?),
+        ),
+        None => (text, None),
+    };
+    let mut parts = date.splitn(3, '-');
+    let year: i64 = parts.next()?.parse().ok()?;
+    let month: u32 = parts.next()?.parse().ok()?;
+    let day: u32 = parts.next()?.parse().ok()?;
+    if !(1..=9999).contains(&year) {
+        return None;
+    }
+    let days = days_from_civil(year, month, day);
+    // Refuses 2026-02-30 and the like: the date must come back as written.
+    if civil_from_days(days) != (year, month, day) {
+        return None;
+    }
+    let seconds = match time {
+        None => 0,
+        Some(t) => {
+            let fields: Vec<&str> = t.split(':').collect();
+            let (h, m, s) = match fields.as_slice() {
+                [h, m] => (h.parse::<i64>().ok()?, m.parse::<i64>().ok()?, 0),
+                [h, m, s] => (h.parse().ok()?, m.parse().ok()?, s.parse().ok()?),
+                _ => return None,
+            };
+            if !(0..24).contains(&h) || !(0..60).contains(&m) || !(0..60).contains(&s) {
+                return None;
+            }
+            h * 3600 + m * 60 + s
+        }
+    };
+    Some(days * 86_400 + seconds)
 }
 
 fn parts(unix_s: i64) -> (i64, u32, u32, i64, i64, i64) {
@@ -73,6 +124,24 @@ mod tests {
         assert_eq!(rfc3339(1_798_761_599), "2026-12-31T23:59:59Z");
         assert_eq!(rfc3339(-1), "1969-12-31T23:59:59Z");
         assert_eq!(compact(1_781_352_300), "20260613T120500Z");
+    }
+
+    #[test]
+    fn dates_are_read_back_as_printed() {
+        for t in [0, 951_782_400, 1_798_761_599, 1_781_352_300] {
+            assert_eq!(parse_utc(&rfc3339(t)), Some(t));
+        }
+        assert_eq!(parse_utc("2026-06-13"), Some(1_781_308_800));
+        assert_eq!(parse_utc("2026-06-13T12:05Z"), Some(1_781_352_300));
+        for bad in [
+            "2026-02-30",
+            "2026-13-01",
+            "yesterday",
+            "2026-06-13T25:00Z",
+            "2026-06-13T12:05",
+        ] {
+            assert_eq!(parse_utc(bad), None, "{bad}");
+        }
     }
 
     #[test]

@@ -338,6 +338,17 @@ fn table(ui: &mut Ui, rows: &[(usize, &HistoryRow)], intents: &mut Vec<Intent>) 
                         ui.label(RichText::new(format!("missing: {}", trace_name(path))).weak())
                             .on_hover_text(path.display().to_string());
                     }
+                    TraceState::InPlant => {
+                        if ui
+                            .link("in the plant history")
+                            .on_hover_text(
+                                "Fetch this run's trace from the plant history and open it",
+                            )
+                            .clicked()
+                        {
+                            intents.push(Intent::OpenHistoryTrace(*index));
+                        }
+                    }
                 }
                 let note = match (&e.error, e.repeatability_mm) {
                     (Some(error), _) => error.clone(),

@@ -1438,6 +1438,7 @@ fn the_oblique_correction_switch_reaches_the_plan() {
 fn history_row(tool: &str, trace: tcfcal::history::TraceState) -> HistoryRow {
     use tcfcal::history::{Entry, EntryKind, TraceState, Verdict};
     let entry = Entry {
+        run_id: None,
         kind: EntryKind::Check,
         time_unix_s: 1_000,
         cell: String::new(),
@@ -1457,8 +1458,9 @@ fn history_row(tool: &str, trace: tcfcal::history::TraceState) -> HistoryRow {
         note: String::new(),
         trace: match &trace {
             TraceState::Present(p) | TraceState::Missing(p) => Some(p.clone()),
-            TraceState::None => None,
+            TraceState::None | TraceState::InPlant => None,
         },
+        trace_in_plant: false,
         error: None,
         software: "test".into(),
     };

@@ -7,7 +7,10 @@ mod bad_input;
 mod calibration;
 mod cli;
 mod geometry;
+mod history;
 mod packaging;
+#[cfg(unix)]
+mod plant;
 mod report;
 mod sim;
 mod stop;
