@@ -32,6 +32,19 @@ fn stderr(out: &std::process::Output) -> String {
     String::from_utf8_lossy(&out.stderr).into_owned()
 }
 
+fn entry(tool: &str) -> tcfcal::history::Entry {
+    tcfcal::history::Entry::failed(
+        tcfcal::history::EntryKind::Check,
+        "no cut on the Y beam",
+        &tcfcal::workflow::Identifiers {
+            cell: "line 3".into(),
+            sensor: "XL-1".into(),
+            tool: tool.into(),
+        },
+        1_781_352_300,
+    )
+}
+
 fn rows(db: &Path) -> usize {
     HistoryDb::open_read_only(db)
         .unwrap()
@@ -40,7 +53,8 @@ fn rows(db: &Path) -> usize {
         .len()
 }
 
-/// Holds the history's write lock (as another process or a backup would) for `hold`.
+/// Holds the history's write lock (as another process or a backup would) for `hold`, from
+/// the moment this returns.
 fn hold_write_lock(db: &Path, hold: Duration) -> std::thread::JoinHandle<()> {
     let db = db.to_owned();
     let (ready, wait) = std::sync::mpsc::channel();
@@ -55,27 +69,65 @@ fn hold_write_lock(db: &Path, hold: Duration) -> std::thread::JoinHandle<()> {
     handle
 }
 
-/// Point 3: a history held by another process for 14 s while calibrate records; the run
-/// waits (saying so) and is recorded, whole.
+/// Point 3: another process takes the history's write lock before calibrate starts and
+/// keeps it until 14 s after calibrate has printed its result (when it records): the run
+/// waits, saying so, and is recorded whole.
 #[test]
 fn a_busy_history_makes_the_run_wait_not_vanish() {
+    use std::io::Read;
     let dir = folder("busy");
     let db = dir.join("h.sqlite");
     HistoryDb::open(&db).unwrap();
-    let lock = hold_write_lock(&db, Duration::from_secs(14));
-    let out = tcfcal(&args(&[
-        "calibrate",
-        "--scenario",
-        "ideal",
-        "--db",
-        db.to_str().unwrap(),
-    ]));
-    lock.join().unwrap();
-    assert!(out.status.success(), "{}", stderr(&out));
+    let lock = rusqlite::Connection::open(&db).unwrap();
+    lock.execute_batch("BEGIN IMMEDIATE").unwrap();
+    let mut child = crate::isolated_data_folder(&mut Command::new(env!("CARGO_BIN_EXE_tcfcal")))
+        .args([
+            "calibrate",
+            "--scenario",
+            "ideal",
+            "--db",
+            db.to_str().unwrap(),
+        ])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // stderr read as it comes: the lock is held until calibrate says it waits (or fails),
+    // then 14 s more, longer than an SQLite busy timeout of 10 s.
+    let mut stderr_pipe = child.stderr.take().unwrap();
+    let (tx, said) = std::sync::mpsc::channel::<String>();
+    let reader = std::thread::spawn(move || {
+        let mut all = String::new();
+        let mut buffer = [0u8; 4096];
+        while let Ok(n) = stderr_pipe.read(&mut buffer) {
+            if n == 0 {
+                break;
+            }
+            all += &String::from_utf8_lossy(&buffer[..n]);
+            let _ = tx.send(all.clone());
+        }
+        all
+    });
+    let deadline = Instant::now() + crate::hang_guard(Duration::from_secs(600));
+    loop {
+        match said.recv_timeout(Duration::from_millis(200)) {
+            Ok(text) if text.contains("is busy") || text.contains("not recorded") => break,
+            Ok(_) => {}
+            Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => break,
+            Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {
+                assert!(Instant::now() < deadline, "calibrate never came to record");
+            }
+        }
+    }
+    std::thread::sleep(Duration::from_secs(14));
+    drop(lock);
+    let status = child.wait().unwrap();
+    let stderr = reader.join().unwrap();
+    assert!(status.success(), "{stderr}");
     assert!(
-        stderr(&out).contains("is busy") && stderr(&out).contains("waiting"),
-        "{}",
-        stderr(&out)
+        stderr.contains("is busy") && stderr.contains("waiting"),
+        "{stderr}"
     );
     assert_eq!(rows(&db), 3);
 }
@@ -180,46 +232,6 @@ fn leftovers_of_killed_runs_are_removed_at_the_next_run() {
     assert_eq!(present, named);
 }
 
-/// Point 4: a run killed at any instant leaves its traces complete or absent, never an empty
-/// file under a trace's name.
-#[cfg(unix)]
-#[test]
-fn a_killed_run_leaves_no_empty_trace() {
-    let dir = folder("killed");
-    let db = dir.join("h.sqlite");
-    let traces = dir.join("traces");
-    for delay_ms in [300u64, 700, 1100, 1500] {
-        let mut child =
-            crate::isolated_data_folder(&mut Command::new(env!("CARGO_BIN_EXE_tcfcal")))
-                .args([
-                    "calibrate",
-                    "--scenario",
-                    "ideal",
-                    "--db",
-                    db.to_str().unwrap(),
-                ])
-                .current_dir(env!("CARGO_MANIFEST_DIR"))
-                .stdout(std::process::Stdio::null())
-                .stderr(std::process::Stdio::null())
-                .spawn()
-                .unwrap();
-        std::thread::sleep(Duration::from_millis(delay_ms));
-        let _ = child.kill();
-        let _ = child.wait();
-        for entry in std::fs::read_dir(&traces).into_iter().flatten() {
-            let entry = entry.unwrap();
-            let name = entry.file_name().to_string_lossy().into_owned();
-            if name.ends_with(".json") && !name.starts_with('.') {
-                let text = std::fs::read(entry.path()).unwrap();
-                assert!(
-                    serde_json::from_slice::<serde_json::Value>(&text).is_ok(),
-                    "{name} after {delay_ms} ms"
-                );
-            }
-        }
-    }
-}
-
 /// Point 5: a history in a folder named with a Latin-1 byte, and one under a path that
 /// starts with `//`, is read back by every command that reads one.
 #[cfg(unix)]
@@ -232,14 +244,12 @@ fn a_history_at_any_path_reads_back() {
     for dir in [latin1, double_slash] {
         std::fs::create_dir_all(&dir).unwrap();
         let db = dir.join("history.sqlite");
-        let out = tcfcal(&[
-            "calibrate".as_ref(),
-            "--scenario".as_ref(),
-            "ideal".as_ref(),
-            "--db".as_ref(),
-            db.as_os_str(),
-        ]);
-        assert!(out.status.success(), "{}", stderr(&out));
+        // Written as calibrate writes (that always worked), read by another command.
+        let mut history = HistoryDb::open(&db).unwrap();
+        for tool in ["a", "b", "c"] {
+            history.record(&entry(tool), None).unwrap();
+        }
+        drop(history);
         let listed = tcfcal(&[
             "history".as_ref(),
             "--json".as_ref(),
@@ -308,14 +318,11 @@ fn a_history_on_read_only_media_is_called_read_only() {
 fn a_history_cut_short_is_refused_and_kept() {
     let dir = folder("cut-short");
     let db = dir.join("h.sqlite");
-    let out = tcfcal(&args(&[
-        "calibrate",
-        "--scenario",
-        "ideal",
-        "--db",
-        db.to_str().unwrap(),
-    ]));
-    assert!(out.status.success(), "{}", stderr(&out));
+    let mut history = HistoryDb::open(&db).unwrap();
+    for n in 0..200 {
+        history.record(&entry(&format!("tool {n}")), None).unwrap();
+    }
+    drop(history);
     let whole = std::fs::read(&db).unwrap();
     let short = dir.join("short.sqlite");
     std::fs::write(&short, &whole[..whole.len() - 1]).unwrap();

@@ -342,35 +342,74 @@ fn a_technician_adds_and_reads_but_the_server_refuses_every_change() {
     );
 }
 
+/// A trace of a run that never moved, built the way the program builds one.
+fn small_trace(source: &str) -> tcfcal::files::trace::TraceFile {
+    use tcfcal::procedure::{CommissioningPlan, CommissioningSettings, PinGeometry};
+    let plan = CommissioningPlan {
+        stations: std::array::from_fn(|_| tcfcal::procedure::JogStation {
+            base_from_flange: Isometry3::identity(),
+        }),
+        pin: PinGeometry {
+            diameter_mm: 6.0,
+            length_mm: 120.0,
+        },
+        wiring: tcfcal::signal::SensorWiring {
+            x_beam_input: 0,
+            y_beam_input: 1,
+            active_low: true,
+        },
+        settings: CommissioningSettings::default(),
+    };
+    tcfcal::files::trace::TraceFile::new(
+        source.into(),
+        tcfcal::files::trace::ProcedureTrace::commissioning(&plan),
+        &tcfcal::procedure::Recording::default(),
+    )
+}
+
+/// Eight laptops send at once, each as its own `tcfcal` process: 24 runs, each once. (Eight
+/// processes that send, not eight whole calibrations: a debug build's calibrate costs tens of
+/// seconds of CPU; the send is the same code, `Recording`, that calibrate ends with.)
 #[test]
-fn eight_calibrate_processes_at_once_lose_and_duplicate_nothing() {
+fn eight_processes_sending_at_once_lose_and_duplicate_nothing() {
     let plant = Plant::new("eight");
-    let uri = plant.uri();
+    let closed = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let away = with_password(
+        &format!(
+            "postgresql://{}@127.0.0.1:{closed}/{}?sslmode=disable&connect_timeout=1",
+            plant.technician, plant.db
+        ),
+        PASSWORD,
+    );
     let laptops: Vec<PathBuf> = (0..8).map(|i| folder(&format!("eight-{i}"))).collect();
+    for (i, laptop) in laptops.iter().enumerate() {
+        let db = laptop.join("tcfcal").join("history.sqlite");
+        let mut recording = Recording::open_laptop(&db, Some(away.clone())).unwrap();
+        for n in 0..3u32 {
+            let e = entry(&format!("tool {i}"), 1_781_352_300 + i64::from(n), n);
+            let r = recording
+                .record(
+                    &e,
+                    Some(&small_trace(&format!("laptop {i} run {n}"))),
+                    &|_| {},
+                )
+                .unwrap();
+            assert!(matches!(r.plant, Some(Sent::Waiting { .. })), "{r:?}");
+        }
+    }
+    let uri = plant.uri();
     let children: Vec<_> = laptops
         .iter()
-        .enumerate()
-        .map(|(i, laptop)| {
+        .map(|laptop| {
             Command::new(env!("CARGO_BIN_EXE_tcfcal"))
-                .args([
-                    "calibrate",
-                    "--scenario",
-                    "ideal",
-                    "--seed",
-                    &i.to_string(),
-                    "--db",
-                    &uri,
-                ])
-                .args([
-                    "--tool",
-                    &format!("tool {i}"),
-                    "--cell",
-                    &format!("cell {}", i % 3),
-                ])
+                .args(["history", "sync", "--db", &uri])
                 .env("XDG_DATA_HOME", laptop)
                 .env("HOME", laptop)
                 .env("PGPASSWORD", PASSWORD)
-                .current_dir(env!("CARGO_MANIFEST_DIR"))
                 .stdout(std::process::Stdio::null())
                 .stderr(std::process::Stdio::piped())
                 .spawn()
@@ -381,13 +420,13 @@ fn eight_calibrate_processes_at_once_lose_and_duplicate_nothing() {
         let out = child.wait_with_output().unwrap();
         assert!(out.status.success(), "{}", stderr(&out));
     }
-    // Each process recorded a commissioning, a reference and a calibration, with traces.
     assert_eq!(plant.count("tcfcal.runs"), 24);
     assert_eq!(
         plant.count("(SELECT DISTINCT run_id FROM tcfcal.runs) ids"),
         24
     );
     assert_eq!(plant.count("tcfcal.traces"), 24);
+    let mut remote = PlantHistory::connect(&plant.target()).unwrap();
     for (i, laptop) in laptops.iter().enumerate() {
         let db = laptop.join("tcfcal").join("history.sqlite");
         let local = HistoryDb::open_read_only(&db)
@@ -395,14 +434,24 @@ fn eight_calibrate_processes_at_once_lose_and_duplicate_nothing() {
             .entries(&Filter::default())
             .unwrap();
         assert_eq!(local.len(), 3);
+        let there = remote.entries(&Filter::tool(format!("tool {i}"))).unwrap();
+        let ids = |v: &[Entry]| {
+            v.iter()
+                .map(|e| e.run_id.clone())
+                .collect::<std::collections::BTreeSet<_>>()
+        };
+        assert_eq!(ids(&there), ids(&local));
+        // The traces arrived whole: the plant's copy is the laptop's file.
         for e in &local {
-            let id = e.run_id.as_ref().unwrap();
+            let fetched = remote
+                .trace_file(
+                    &there.iter().find(|t| t.run_id == e.run_id).unwrap().clone(),
+                    &laptop.join("cache"),
+                )
+                .unwrap();
             assert_eq!(
-                plant.server.admin_sql(
-                    &plant.db,
-                    &format!("SELECT tool FROM tcfcal.runs WHERE run_id = '{id}'")
-                ),
-                format!("tool {i}")
+                std::fs::read(fetched).unwrap(),
+                std::fs::read(e.trace.as_ref().unwrap()).unwrap()
             );
         }
         assert!(

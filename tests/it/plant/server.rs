@@ -106,10 +106,11 @@ impl Server {
                 "C",
             ],
         );
-        // Test settings: loopback only, no durability (a test's data dies with it), a
-        // socket folder of its own.
+        // Test settings: loopback only, a socket folder of its own, no fsync (the tests kill
+        // the server, never the machine); commits are written before they are confirmed
+        // (synchronous_commit stays on), so a killed server keeps every run it confirmed.
         let config = format!(
-            "\nlisten_addresses = '127.0.0.1'\nport = {}\nunix_socket_directories = '{}'\nfsync = off\nsynchronous_commit = off\nfull_page_writes = off\nmax_connections = 60\nshared_buffers = 32MB\n",
+            "\nlisten_addresses = '127.0.0.1'\nport = {}\nunix_socket_directories = '{}'\nfsync = off\nfull_page_writes = off\nmax_connections = 60\nshared_buffers = 32MB\n",
             server.port,
             server.folder.display()
         );
