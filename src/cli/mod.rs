@@ -87,6 +87,18 @@ fn gui(
         crate::sim::Scenario::load(name)
             .map_err(|e| Failure::BadInput(format!("--scenario: {e}")))?;
     }
+    // Not yet a plant history for the window: a URI taken as a file name would make folders
+    // named `postgresql:`.
+    if let Some(db) = &db
+        && db
+            .to_str()
+            .is_some_and(crate::history::plant::target::is_uri)
+    {
+        return Err(Failure::BadInput(format!(
+            "--db {}: the window records into a laptop history only (a file) in this build; record into the plant history from the command line (calibrate --db URI)",
+            crate::history::plant::target::redact(&db.to_string_lossy())
+        )));
+    }
     if let Some(png) = &screenshot {
         let mut inputs: Vec<(&str, &std::path::Path)> = Vec::new();
         if let Some(name) = &scenario {
