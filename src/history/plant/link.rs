@@ -185,12 +185,23 @@ impl Link {
         &mut self,
         call: impl AsyncFnOnce(&mut tokio_postgres::Client) -> Result<T, tokio_postgres::Error>,
     ) -> Result<T, LinkError> {
+        self.call_sending(0, call)
+    }
+
+    /// As [`Link::call`] for a call that sends `bytes` (a run's trace): the deadline grows by
+    /// one second per 256 kB, so a slow but moving network is not taken for a stalled one.
+    pub fn call_sending<T>(
+        &mut self,
+        bytes: usize,
+        call: impl AsyncFnOnce(&mut tokio_postgres::Client) -> Result<T, tokio_postgres::Error>,
+    ) -> Result<T, LinkError> {
         let Link {
             runtime,
             client,
             target,
         } = self;
-        let deadline = call_deadline(target);
+        let deadline =
+            call_deadline(target) + Duration::from_secs_f64(bytes as f64 / (256.0 * 1024.0));
         let outcome =
             runtime.block_on(async { tokio::time::timeout(deadline, call(client)).await });
         match outcome {

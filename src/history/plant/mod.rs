@@ -278,9 +278,10 @@ impl PlantHistory {
         let row = Row::of(entry, trace_name);
         let repeat_runs = row.repeat_runs.map(i64::from);
         let id = run_id.as_str();
+        let sending = gzip.as_ref().map_or(0, Vec::len);
         let inserted = self
             .link
-            .call(async |c| {
+            .call_sending(sending, async |c| {
                 let row = c
                     .query_one(
                         "WITH new_run AS (

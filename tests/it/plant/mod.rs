@@ -498,7 +498,12 @@ fn an_offline_run_waits_on_the_laptop_and_is_synced_once() {
     // Sent by sync, once however often it runs.
     for round in 0..3 {
         let out = tcfcal(&laptop, &["history", "sync", "--db", &plant.uri()]);
-        assert!(out.status.success(), "round {round}: {}", stderr(&out));
+        assert!(
+            out.status.success(),
+            "round {round}: {}{}",
+            String::from_utf8_lossy(&out.stdout),
+            stderr(&out)
+        );
         let text = String::from_utf8_lossy(&out.stdout).into_owned();
         let sent = if round == 0 {
             "3 run(s) sent"
