@@ -207,8 +207,12 @@ impl Server {
             pid = std::process::id(),
             folder = self.folder.display()
         );
+        use std::os::unix::process::CommandExt;
         Command::new("sh")
             .args(["-c", &script])
+            // A process group of its own: a runner that kills the test's group (a timeout)
+            // does not take the watcher with it, and the server is still stopped.
+            .process_group(0)
             .stdin(Stdio::null())
             .stdout(Stdio::null())
             .stderr(Stdio::null())
