@@ -109,6 +109,38 @@ fn table(results: &[ScenarioBench]) -> String {
                 .collect();
             out += &format!("{:<15} {kind} s per run: {}\n", "", listed.join(", "));
         }
+        for (name, e) in [
+            ("pose LSQ", &r.estimators.pose_lsq),
+            ("timing", &r.estimators.timing),
+        ] {
+            let m = e.mean_error_mm;
+            out += &format!(
+                "{:<15} {name} error: across the axis {:.4} mm RMS, along {:.4}; mean (flange x, y, z) {:.4}, {:.4}, {:.4} mm\n",
+                "", e.across_axis_rms_mm, e.along_axis_rms_mm, m[0], m[1], m[2]
+            );
+        }
+        if let Some(c) = &r.estimators.pose_lsq.coverage {
+            let (m, b, s) = (&c.median_ratio, &c.beyond_2_5_sigma, &c.median_sigma);
+            out += &format!(
+                "{:<15} pose LSQ σ over {} runs: median |error|/σ x {:.2} y {:.2} z {:.2} position {:.2} direction {:.2}; beyond 2.5 σ x {:.1} % y {:.1} % z {:.1} % position {:.1} % direction {:.1} %; median σ x {:.4} y {:.4} z {:.4} mm, direction {:.4}°\n",
+                "",
+                c.runs,
+                m.x,
+                m.y,
+                m.z,
+                m.position,
+                m.direction,
+                100.0 * b.x,
+                100.0 * b.y,
+                100.0 * b.z,
+                100.0 * b.position,
+                100.0 * b.direction,
+                s.x,
+                s.y,
+                s.z,
+                s.direction
+            );
+        }
         let o = &r.outcomes;
         out += &format!(
             "{:<15} {} runs: {} within 0.1 mm, {} failed with a reason, {} wrong\n",

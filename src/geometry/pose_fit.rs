@@ -5,7 +5,7 @@
 //!
 //! Needs neither constant speed nor a known radius nor motions parallel to the sensor.
 
-use nalgebra::{DMatrix, DVector, Point3, Unit, Vector3};
+use nalgebra::{DMatrix, DVector, Point3, SMatrix, Unit, Vector3};
 use serde::{Deserialize, Serialize};
 
 use super::pose_track::PoseTrack;
@@ -74,6 +74,10 @@ pub struct PoseFit {
     /// Largest absolute edge residual, mm.
     pub residual_max_mm: f64,
     pub uncertainty: PoseFitUncertainty,
+    /// Covariance of the parameters (x0, y0, g_x, g_y, w_X, w_Y, τ) (docs/method.md 3.5): the
+    /// axis point at the reference height in mm, its slopes, the half-widths in mm, the
+    /// latency in s.
+    pub covariance: SMatrix<f64, 7, 7>,
     pub edges_used: usize,
     /// Edges set aside as outliers before the final fit.
     pub edges_rejected: usize,
@@ -352,6 +356,7 @@ fn fit_once(
             half_width_mm: [sd(4), sd(5)],
             latency_ms: sd(6) * 1e3,
         },
+        covariance: SMatrix::<f64, 7, 7>::from_fn(|i, j| covariance[(i, j)]),
         edges_used: m,
         edges_rejected: 0,
         iterations,

@@ -20,7 +20,7 @@ pub mod stations_check;
 
 pub use calibration::{
     CalibrationKind, CalibrationPlan, CalibrationResult, CalibrationSettings, CircleSummary,
-    EstimateSummary, Estimator, ToolGuess, preview_circles, role_name,
+    EstimateSummary, Estimator, TcpUncertainty, ToolGuess, preview_circles, role_name,
 };
 pub use commissioning::{
     CommissioningPlan, CommissioningResult, CommissioningSettings, EdgeCapture, JogStation,

@@ -10,10 +10,11 @@ use std::time::Instant;
 use nalgebra::{Isometry3, Point3, Translation3, Unit, UnitQuaternion, Vector3};
 use thiserror::Error;
 
+use super::arm::{ArmErrors, HiddenError};
 use super::motion::Executor;
 use super::noise::{OuNoise3, Rng};
 use super::scenario::{Scenario, ScenarioError, TipKind};
-use super::sensor::{self, BeamFaults, BeamLine, Chatter, Misalignment, Receiver};
+use super::sensor::{self, BeamFaults, BeamLine, Chatter, LoadLatency, Misalignment, Receiver};
 use super::tool::{Mounted, PlacedBody, TipShape, ToolBody, ToolFault};
 use crate::robot::{
     DigitalInputs, Limits, LinkError, LinkState, Motion, MotionId, RobotLink, RobotMode,
@@ -27,6 +28,7 @@ const STREAM_REPORT: u64 = 2;
 const STREAM_DROP: u64 = 3;
 const STREAM_RX_X: u64 = 4;
 const STREAM_RX_Y: u64 = 5;
+const STREAM_LOAD: u64 = 6;
 
 /// How simulated time relates to the wall clock.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -93,6 +95,9 @@ pub struct GroundTruth {
     pub latency_s: f64,
     /// The true (not reported) flange pose at the latest sample.
     pub base_from_flange: Isometry3<f64>,
+    /// How far the arm's own errors (lost motion, drift, kinematic error, vibration) put the
+    /// true flange from what its encoders report, at the latest sample.
+    pub arm_error: HiddenError,
     /// Time of the latest sample, s.
     pub time_s: f64,
 }
@@ -107,6 +112,11 @@ pub struct SimLink {
     path_noise: OuNoise3,
     path_prev: Vector3<f64>,
     path_now: Vector3<f64>,
+    /// The arm's hidden errors and their values at the previous and the latest tick.
+    arm: Option<ArmErrors>,
+    arm_prev: HiddenError,
+    arm_now: HiddenError,
+    load_latency: Option<LoadLatency>,
     report_noise: OuNoise3,
     drop_probability: f64,
     drop_rng: Rng,
@@ -217,6 +227,8 @@ impl SimLink {
                     length_mm: t.cone_length_mm,
                 },
             },
+            taper_mm: t.taper_mm,
+            bow_mm: t.bow_mm,
         };
         let (psi, theta) = (t.tilt_azimuth_deg.to_radians(), t.tilt_deg.to_radians());
         let flange_from_tool_good = Isometry3::from_parts(
@@ -229,6 +241,8 @@ impl SimLink {
             diameter_mm: scenario.pin.diameter_mm,
             length_mm: scenario.pin.length_mm,
             tip: TipShape::Flat,
+            taper_mm: 0.0,
+            bow_mm: [0.0, 0.0],
         };
         let flange_from_pin = Isometry3::translation(0.0, 0.0, scenario.pin.length_mm);
 
@@ -239,6 +253,12 @@ impl SimLink {
             path_prev: path_noise.value(),
             path_now: path_noise.value(),
             path_noise,
+            arm: ArmErrors::new(&scenario.arm, start, period_s),
+            arm_prev: HiddenError::default(),
+            arm_now: HiddenError::default(),
+            load_latency: s
+                .latency_jumps
+                .map(|j| LoadLatency::new(j, Rng::new(seed, STREAM_LOAD))),
             report_noise,
             drop_probability: n.drop_probability,
             drop_rng: Rng::new(seed, STREAM_DROP),
@@ -363,6 +383,7 @@ impl SimLink {
             beam_faults: self.beam_faults,
             latency_s: self.receivers[0].latency_s,
             base_from_flange: self.true_flange,
+            arm_error: self.arm_now,
             time_s: self.time_s(),
         }
     }
@@ -451,21 +472,41 @@ impl SimLink {
         };
     }
 
-    /// The true flange pose at `t` within the current tick interval.
-    fn true_flange_at(&self, t: f64, t_prev: f64) -> Isometry3<f64> {
+    /// The flange pose the encoders see at `t` within the current tick interval: commanded
+    /// plus path noise (what the controller reports, before its report noise).
+    fn seen_flange_at(&self, t: f64, t_prev: f64) -> Isometry3<f64> {
         let mut pose = self.executor.pose_at(t);
         let a = ((t - t_prev) / self.period_s).clamp(0.0, 1.0);
         pose.translation.vector += self.path_prev + (self.path_now - self.path_prev) * a;
         pose
     }
 
-    fn senses_blocked(&self, i: usize, base_from_flange: &Isometry3<f64>) -> bool {
-        if self.beam_faults[i].dirty_lens {
+    /// The true flange pose at `t` within the current tick interval: what the encoders see,
+    /// moved by the arm's hidden errors.
+    fn true_flange_at(&self, t: f64, t_prev: f64) -> Isometry3<f64> {
+        let seen = self.seen_flange_at(t, t_prev);
+        match self.arm {
+            None => seen,
+            Some(_) => {
+                let a = ((t - t_prev) / self.period_s).clamp(0.0, 1.0);
+                self.arm_prev.lerp(&self.arm_now, a).apply(&seen)
+            }
+        }
+    }
+
+    fn senses_blocked(&self, i: usize, base_from_flange: &Isometry3<f64>, t: f64) -> bool {
+        let faults = &self.beam_faults[i];
+        if faults.dirty_lens {
             return true;
         }
         let body = PlacedBody::new(&self.mounted_body, &(base_from_flange * self.mounted_frame));
         let beam = &self.beams[i];
-        self.receivers[i].senses_blocked(sensor::blocked_fraction(beam, &body), beam.diameter_mm)
+        let light_lost = (faults.light_loss_per_min * t.max(0.0) / 60.0).min(0.99);
+        self.receivers[i].senses_blocked(
+            sensor::blocked_fraction(beam, &body),
+            beam.diameter_mm,
+            light_lost,
+        )
     }
 
     /// Simulates one controller tick; returns its sample unless it was dropped.
@@ -477,19 +518,28 @@ impl SimLink {
         self.executor.advance(t);
         self.path_prev = self.path_now;
         self.path_now = self.path_noise.step();
+        if let Some(arm) = &mut self.arm {
+            self.arm_prev = self.arm_now;
+            self.arm_now = arm.step(t, &self.executor.pose_at(t));
+            if k == 0 {
+                self.arm_prev = self.arm_now;
+            }
+        }
+        let seen = self.seen_flange_at(t, t_prev);
         let true_flange = self.true_flange_at(t, t_prev);
         let mut inputs = DigitalInputs::default();
         for (i, beam) in Beam::BOTH.into_iter().enumerate() {
-            let now = self.senses_blocked(i, &true_flange);
+            let now = self.senses_blocked(i, &true_flange, t);
             let chatter = self.beam_faults[i].chatter;
             if k == 0 {
                 // Power-on state: no edge, no latency.
                 self.receivers[i].sensed = now;
-                self.receivers[i].switched(f64::NEG_INFINITY, now, None);
+                self.receivers[i].switched(f64::NEG_INFINITY, now, None, None);
             } else {
                 if now != self.receivers[i].sensed {
                     let t_c = self.crossing(i, t_prev, t, now);
-                    self.receivers[i].switched(t_c, now, chatter.as_ref());
+                    let load = self.load_latency.as_mut().map(|l| l.at(t_c));
+                    self.receivers[i].switched(t_c, now, chatter.as_ref(), load);
                 }
                 self.receivers[i].maybe_glitch(t_prev, t, chatter.as_ref());
             }
@@ -501,7 +551,9 @@ impl SimLink {
             inputs = inputs.with(bit, blocked != self.wiring.active_low);
         }
         self.true_flange = true_flange;
-        let mut reported = true_flange;
+        // The controller reports what its encoders see, with its own noise: not the arm's
+        // hidden errors.
+        let mut reported = seen;
         reported.translation.vector += self.report_noise.step();
         if self.drop_rng.chance(self.drop_probability) {
             return None;
@@ -521,7 +573,7 @@ impl SimLink {
         let (mut lo, mut hi) = (t0, t1);
         while hi - lo > 1e-10 {
             let mid = 0.5 * (lo + hi);
-            if self.senses_blocked(i, &self.true_flange_at(mid, t0)) == to {
+            if self.senses_blocked(i, &self.true_flange_at(mid, t0), mid) == to {
                 hi = mid;
             } else {
                 lo = mid;

@@ -4,6 +4,7 @@
 //! Drive it through [`SimLink`] as a [`crate::robot::RobotLink`]. The truth about the cell is
 //! reachable only through [`SimLink::ground_truth_for_tests_and_training`].
 
+pub mod arm;
 mod link;
 pub mod motion;
 pub mod noise;
@@ -12,7 +13,8 @@ pub mod sensor;
 pub mod technician;
 pub mod tool;
 
+pub use arm::{ArmSpec, HiddenError};
 pub use link::{GroundTruth, MAX_LAG_WALL_S, Pacing, SimError, SimLink};
 pub use scenario::{Scenario, ScenarioError};
-pub use sensor::{BeamFaults, BeamLine, Chatter, Misalignment};
+pub use sensor::{BeamFaults, BeamLine, Chatter, LatencyJumps, Misalignment};
 pub use tool::{Mounted, TipShape, ToolBody, ToolFault};

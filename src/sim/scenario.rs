@@ -8,7 +8,8 @@ use std::path::Path;
 use serde::Deserialize;
 use thiserror::Error;
 
-use super::sensor::BeamFaults;
+use super::arm::ArmSpec;
+use super::sensor::{BeamFaults, LatencyJumps};
 use super::tool::ToolFault;
 
 /// Built-in scenarios: (name, TOML text).
@@ -61,6 +62,9 @@ pub struct Scenario {
     pub robot: RobotSpec,
     /// Noise of the robot.
     pub noise: NoiseSpec,
+    /// What the arm does that its encoders do not report (none: a perfect arm).
+    #[serde(default)]
+    pub arm: ArmSpec,
     /// The cross-laser sensor.
     pub sensor: SensorSpec,
     /// The tool being calibrated.
@@ -143,6 +147,9 @@ pub struct SensorSpec {
     pub x_beam_input: u8,
     /// Digital input bit of the Y receiver, 0..31.
     pub y_beam_input: u8,
+    /// Latency the controller's load adds, jumping between levels (none: a steady latency).
+    #[serde(default)]
+    pub latency_jumps: Option<LatencyJumps>,
 }
 
 /// Shape of the tool's end in a scenario file.
@@ -174,6 +181,13 @@ pub struct ToolSpec {
     pub tilt_deg: f64,
     /// Azimuth of that tilt, degrees (ZXZ (ψ, θ, -ψ), docs/method.md 3.3).
     pub tilt_azimuth_deg: f64,
+    /// How much the diameter grows from the tip to `length_mm` up, mm (0: a cylinder).
+    #[serde(default)]
+    pub taper_mm: f64,
+    /// Where the centre line is at `length_mm` up, off the tip's tangent, along tool x and y,
+    /// mm (a curved wire or nozzle; zero: straight).
+    #[serde(default)]
+    pub bow_mm: [f64; 2],
 }
 
 /// The calibration pin: flat-ended, its axis on the flange z axis.
@@ -328,6 +342,20 @@ impl Scenario {
                 return Err(bad(field, format!("is {bit}; input bits are 0 to 31")));
             }
         }
+        if let Some(j) = &s.latency_jumps {
+            range(
+                "sensor.latency_jumps.extra_max_ms",
+                j.extra_max_ms,
+                0.0,
+                1000.0,
+            )?;
+            range(
+                "sensor.latency_jumps.mean_hold_s",
+                j.mean_hold_s,
+                0.001,
+                1e6,
+            )?;
+        }
         if s.x_beam_input == s.y_beam_input {
             return Err(bad(
                 "sensor.y_beam_input",
@@ -366,6 +394,14 @@ impl Scenario {
         finite3("tool.tcp_mm", &t.tcp_mm)?;
         range("tool.tilt_deg", t.tilt_deg, 0.0, 60.0)?;
         range("tool.tilt_azimuth_deg", t.tilt_azimuth_deg, -360.0, 360.0)?;
+        range("tool.taper_mm", t.taper_mm, -t.diameter_mm, 10.0)?;
+        for v in t.bow_mm {
+            // A bow beyond a tenth of the length is no longer a slightly curved tool.
+            range("tool.bow_mm", v, -0.1 * t.length_mm, 0.1 * t.length_mm)?;
+        }
+        self.arm
+            .check()
+            .map_err(|(field, problem)| bad(field, problem))?;
         positive("pin.diameter_mm", self.pin.diameter_mm)?;
         positive("pin.length_mm", self.pin.length_mm)?;
 
@@ -407,6 +443,12 @@ impl Scenario {
                 range(rate, c.glitch_rate_hz, 0.0, 1000.0)?;
                 range(glitch, c.glitch_ms, 0.0, 1000.0)?;
             }
+            let loss = if prefix == "x" {
+                "faults.x_beam.light_loss_per_min"
+            } else {
+                "faults.y_beam.light_loss_per_min"
+            };
+            range(loss, b.light_loss_per_min, 0.0, 0.5)?;
             if let Some(m) = &b.misalignment {
                 let field = if prefix == "x" {
                     "faults.x_beam.misalignment"

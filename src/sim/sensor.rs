@@ -75,6 +75,8 @@ pub fn closest_points(a: &BeamLine, b: &BeamLine) -> Option<(Point3<f64>, Point3
 /// `|v| <= h(w)`. Far from the ends the silhouette is a strip of width 2ρ and the fraction has
 /// a closed form; near an end it is integrated over the disc in fixed slices.
 pub fn blocked_fraction(beam: &BeamLine, body: &PlacedBody) -> f64 {
+    // A tapered or bowed tool is, over the millimetre a beam sees, the cylinder tangent to it.
+    let body = &body.local_cylinder(&beam.point, &beam.direction);
     let b = beam.direction.into_inner();
     let a = body.axis.into_inner();
     let ab = a.dot(&b);
@@ -253,6 +255,10 @@ pub struct Misalignment {
 pub struct BeamFaults {
     /// Dirty lens: the receiver reads blocked all the time.
     pub dirty_lens: bool,
+    /// A lens getting dirty: the share of the beam's light lost per minute of the cell's
+    /// clock (0.001 is 0.1 % a minute), so the receiver switches at less and less of the beam
+    /// cut (docs/scenarios.md).
+    pub light_loss_per_min: f64,
     /// A chattering receiver.
     pub chatter: Option<Chatter>,
     /// A misaligned beam.
@@ -276,6 +282,60 @@ pub fn misaligned(
         point: foot,
         direction: rotation * beam.direction,
         diameter_mm: beam.diameter_mm,
+    }
+}
+
+/// Input latency that the controller's load adds: a level drawn uniformly between zero and
+/// `extra_max_ms`, held for an exponentially distributed time, then drawn again; the same for
+/// both inputs (they are read by one controller).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LatencyJumps {
+    /// The most the load adds to `latency_ms`, ms.
+    pub extra_max_ms: f64,
+    /// Mean time the load stays at one level, s.
+    pub mean_hold_s: f64,
+}
+
+/// The latency the controller's load adds, as a function of time ([`LatencyJumps`]).
+#[derive(Debug, Clone)]
+pub struct LoadLatency {
+    spec: LatencyJumps,
+    rng: Rng,
+    /// The levels from their start times on, in time order; the first holds from the start.
+    levels: VecDeque<(f64, f64)>,
+    next_jump_s: f64,
+}
+
+impl LoadLatency {
+    pub fn new(spec: LatencyJumps, mut rng: Rng) -> Self {
+        let first = rng.uniform() * spec.extra_max_ms * 1e-3;
+        let hold = -spec.mean_hold_s * (1.0 - rng.uniform()).ln();
+        LoadLatency {
+            spec,
+            rng,
+            levels: VecDeque::from([(f64::NEG_INFINITY, first)]),
+            next_jump_s: hold,
+        }
+    }
+
+    /// The added latency at `t_s`, s. Times may come slightly out of order (two inputs switching
+    /// within one tick), never more than a second back.
+    pub fn at(&mut self, t_s: f64) -> f64 {
+        while self.next_jump_s <= t_s {
+            let level = self.rng.uniform() * self.spec.extra_max_ms * 1e-3;
+            self.levels.push_back((self.next_jump_s, level));
+            let hold = -self.spec.mean_hold_s * (1.0 - self.rng.uniform()).ln();
+            self.next_jump_s += hold.max(1e-6);
+        }
+        while self.levels.len() > 1 && self.levels[1].0 < t_s - 1.0 {
+            self.levels.pop_front();
+        }
+        self.levels
+            .iter()
+            .rev()
+            .find(|(from, _)| *from <= t_s)
+            .map_or(self.levels[0].1, |(_, level)| *level)
     }
 }
 
@@ -309,10 +369,15 @@ impl Receiver {
         }
     }
 
-    /// Whether a beam with `fraction` cut reads blocked.
-    pub fn senses_blocked(&self, fraction: f64, diameter_mm: f64) -> bool {
+    /// Whether a beam with `fraction` cut reads blocked, with `light_lost` of its light
+    /// lost to dirt on the lens (0..1).
+    pub fn senses_blocked(&self, fraction: f64, diameter_mm: f64, light_lost: f64) -> bool {
         if diameter_mm < 2.0 * THIN_BEAM_MM {
             fraction >= 0.5
+        } else if light_lost > 0.0 {
+            // The receiver compares the light it gets with a fixed level: blocked below
+            // (1 - threshold) of a clean beam's. Dirt takes its share first.
+            (1.0 - fraction) * (1.0 - light_lost) < 1.0 - self.threshold
         } else {
             fraction > self.threshold
         }
@@ -324,15 +389,25 @@ impl Receiver {
         self.pending.push_back((t, state));
     }
 
-    /// The receiver switched to `state` at `t_s`; the input follows after the latency.
-    pub fn switched(&mut self, t_s: f64, state: bool, chatter: Option<&Chatter>) {
+    /// The receiver switched to `state` at `t_s`; the input follows after the latency, plus
+    /// `load_s` when the controller's load adds some.
+    pub fn switched(
+        &mut self,
+        t_s: f64,
+        state: bool,
+        chatter: Option<&Chatter>,
+        load_s: Option<f64>,
+    ) {
         self.sensed = state;
         let jitter = if self.jitter_s > 0.0 {
             self.rng.uniform_in(-self.jitter_s, self.jitter_s)
         } else {
             0.0
         };
-        let t_out = t_s + self.latency_s + jitter;
+        let mut t_out = t_s + self.latency_s + jitter;
+        if let Some(load_s) = load_s {
+            t_out += load_s;
+        }
         self.schedule(t_out, state);
         if let Some(ch) = chatter.filter(|c| c.bounces > 0 && c.window_ms > 0.0) {
             let pairs = 1 + (self.rng.uniform() * ch.bounces as f64) as usize;
@@ -391,6 +466,8 @@ mod tests {
             radius_mm: 1.5,
             length_mm: 100.0,
             cone_length_mm,
+            radius_growth: 0.0,
+            curvature: Vector3::zeros(),
         }
     }
 
@@ -480,7 +557,7 @@ mod tests {
     #[test]
     fn latency_and_chatter_schedule() {
         let mut rx = Receiver::new(0.5, 0.004, 0.0, Rng::new(1, 1));
-        rx.switched(0.010, true, None);
+        rx.switched(0.010, true, None, None);
         assert!(!rx.output_at(0.0139));
         assert!(rx.output_at(0.014));
         let chatter = Chatter {
@@ -488,7 +565,7 @@ mod tests {
             window_ms: 5.0,
             ..Chatter::default()
         };
-        rx.switched(0.100, false, Some(&chatter));
+        rx.switched(0.100, false, Some(&chatter), None);
         let states: Vec<bool> = (0..100)
             .map(|i| rx.output_at(0.104 + i as f64 * 1e-4))
             .collect();

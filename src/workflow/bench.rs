@@ -5,12 +5,14 @@
 
 use std::time::Instant;
 
-use nalgebra::Point3;
+use nalgebra::{Isometry3, Point3, Vector3};
 use serde::Serialize;
 
 use super::virtual_cell::{JobError, VirtualCell};
 use crate::geometry::{TcfDeviation, repeatability_mm};
-use crate::procedure::{CalibrationKind, CalibrationSettings, Recording, StepKind, role_name};
+use crate::procedure::{
+    CalibrationKind, CalibrationSettings, Recording, StepKind, TcpUncertainty, role_name,
+};
 use crate::sim::Scenario;
 
 /// What one estimator achieved over the runs.
@@ -22,6 +24,85 @@ pub struct EstimatorStats {
     pub solve_us: Median,
     /// Runs in which this estimator gave no result.
     pub no_result: usize,
+    /// The mean error of the tool point over the runs, flange x, y, z, mm: what is common to
+    /// the cell (its commissioning, its reference, a drift), the rest being each run's own.
+    pub mean_error_mm: [f64; 3],
+    /// RMS of the tool point's error across the tool axis and along it, mm.
+    pub across_axis_rms_mm: f64,
+    pub along_axis_rms_mm: f64,
+    /// How well the uncertainty each run reports covers its error (the pose fit only).
+    pub coverage: Option<Coverage>,
+}
+
+/// How the σ each run reports compares with its error against the truth: per flange axis x,
+/// y, z, for the position (the distance over √(trace) of the covariance) and for the axis
+/// direction, the median of |error| / σ and the share of runs beyond 2.5 σ. A σ that tells
+/// the truth gives medians near 0.67 (x, y, z), 0.85-0.9 (position) and 0.83 (direction) and
+/// about 1 % beyond 2.5 σ per axis.
+#[derive(Debug, Clone, Serialize)]
+pub struct Coverage {
+    pub runs: usize,
+    pub median_ratio: CoverageFigures,
+    pub beyond_2_5_sigma: CoverageFigures,
+    /// The median σ reported: x, y, z, position (mm) and direction (degrees).
+    pub median_sigma: CoverageFigures,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct CoverageFigures {
+    pub x: f64,
+    pub y: f64,
+    pub z: f64,
+    pub position: f64,
+    pub direction: f64,
+}
+
+impl Coverage {
+    fn of(samples: &[CoverageSample]) -> Option<Coverage> {
+        if samples.is_empty() {
+            return None;
+        }
+        let ratios = |f: &dyn Fn(&CoverageSample) -> f64| -> Vec<f64> {
+            sorted(samples.iter().map(f).collect())
+        };
+        let per: [Vec<f64>; 5] = [
+            ratios(&|s| s.error_mm.x.abs() / s.sigma.sigma_mm[0]),
+            ratios(&|s| s.error_mm.y.abs() / s.sigma.sigma_mm[1]),
+            ratios(&|s| s.error_mm.z.abs() / s.sigma.sigma_mm[2]),
+            ratios(&|s| s.error_mm.norm() / s.sigma.position_mm),
+            ratios(&|s| s.axis_error_deg / s.sigma.axis_deg),
+        ];
+        let sigmas: [Vec<f64>; 5] = [
+            ratios(&|s| s.sigma.sigma_mm[0]),
+            ratios(&|s| s.sigma.sigma_mm[1]),
+            ratios(&|s| s.sigma.sigma_mm[2]),
+            ratios(&|s| s.sigma.position_mm),
+            ratios(&|s| s.sigma.axis_deg),
+        ];
+        let figures = |f: &dyn Fn(&[f64]) -> f64, of: &[Vec<f64>; 5]| CoverageFigures {
+            x: f(&of[0]),
+            y: f(&of[1]),
+            z: f(&of[2]),
+            position: f(&of[3]),
+            direction: f(&of[4]),
+        };
+        let median = |v: &[f64]| percentile(v, 0.5);
+        let beyond = |v: &[f64]| v.iter().filter(|r| **r > 2.5).count() as f64 / v.len() as f64;
+        Some(Coverage {
+            runs: samples.len(),
+            median_ratio: figures(&median, &per),
+            beyond_2_5_sigma: figures(&beyond, &per),
+            median_sigma: figures(&median, &sigmas),
+        })
+    }
+}
+
+/// One run's error beside the uncertainty it reported.
+struct CoverageSample {
+    /// Estimate minus truth, flange frame, mm.
+    error_mm: Vector3<f64>,
+    axis_error_deg: f64,
+    sigma: TcpUncertainty,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -150,13 +231,47 @@ fn rms(v: &[f64]) -> f64 {
 struct Collected {
     position: Vec<f64>,
     axis: Vec<f64>,
+    /// Estimate minus truth of the tool point, flange frame, and its part along the true axis.
+    errors: Vec<(Vector3<f64>, f64)>,
+    coverage: Vec<CoverageSample>,
     solve_us: Vec<f64>,
     no_result: usize,
     repeat_tcps: Vec<Point3<f64>>,
 }
 
 impl Collected {
+    /// Adds one run's estimate against the truth.
+    fn add(
+        &mut self,
+        estimate: &Isometry3<f64>,
+        truth: &Isometry3<f64>,
+        sigma: Option<TcpUncertainty>,
+    ) {
+        let d = TcfDeviation::between(estimate, truth);
+        self.position.push(d.position_mm);
+        self.axis.push(d.axis_deg);
+        let error = estimate.translation.vector - truth.translation.vector;
+        let along = error.dot(&(truth.rotation * Vector3::z()));
+        self.errors.push((error, along));
+        if let Some(sigma) = sigma {
+            self.coverage.push(CoverageSample {
+                error_mm: error,
+                axis_error_deg: d.axis_deg,
+                sigma,
+            });
+        }
+    }
+
     fn stats(self) -> EstimatorStats {
+        let n = self.errors.len().max(1) as f64;
+        let mean = self.errors.iter().map(|(e, _)| e).sum::<Vector3<f64>>() / n;
+        let along: Vec<f64> = self.errors.iter().map(|(_, a)| *a).collect();
+        let across: Vec<f64> = self
+            .errors
+            .iter()
+            .map(|(e, a)| (e.norm_squared() - a * a).max(0.0).sqrt())
+            .collect();
+        let coverage = Coverage::of(&self.coverage);
         let position = sorted(self.position);
         let axis = sorted(self.axis);
         EstimatorStats {
@@ -174,6 +289,10 @@ impl Collected {
                 median: percentile(&sorted(self.solve_us), 0.5),
             },
             no_result: self.no_result,
+            mean_error_mm: [mean.x, mean.y, mean.z],
+            across_axis_rms_mm: rms(&across),
+            along_axis_rms_mm: rms(&along),
+            coverage,
         }
     }
 }
@@ -231,9 +350,7 @@ pub fn bench_scenario(
                 for (slot, estimate) in [(0, &result.pose_lsq), (1, &result.timing)] {
                     match estimate {
                         Some(e) => {
-                            let d = TcfDeviation::between(&e.flange_from_tool, &full.truth);
-                            collected[slot].position.push(d.position_mm);
-                            collected[slot].axis.push(d.axis_deg);
+                            collected[slot].add(&e.flange_from_tool, &full.truth, e.tcp_uncertainty)
                         }
                         None => collected[slot].no_result += 1,
                     }
@@ -254,11 +371,7 @@ pub fn bench_scenario(
                     .solve_us
                     .push(started.elapsed().as_secs_f64() * 1e6);
                 match paper {
-                    Ok(frame) => {
-                        let d = TcfDeviation::between(&frame, &full.truth);
-                        collected[2].position.push(d.position_mm);
-                        collected[2].axis.push(d.axis_deg);
-                    }
+                    Ok(frame) => collected[2].add(&frame, &full.truth, None),
                     Err(_) => collected[2].no_result += 1,
                 }
                 // A quick check of the freshly calibrated TCF.

@@ -40,6 +40,19 @@ pub fn edge_sigma_mm(speed_mm_s: f64, sample_period_s: f64) -> f64 {
     timing_mm.hypot(POSE_NOISE_FLOOR_MM)
 }
 
+/// The expected error of a tip height from `passes` slow down-and-up passes of the height search
+/// at `speed_mm_s`, mm (one σ). Each beam's detection is the middle of its blocked edge going
+/// down and its clear edge going up; each edge errs by the timing ([`edge_sigma_mm`]'s terms at
+/// the search speed) and by the reported pose's noise along the tool. The two beams switch a
+/// few milliseconds apart, well within the noise's correlation time, so they share its pose
+/// part and average only their timing; the down and up edges, some 20 ms and more apart, and
+/// the passes bring noise of their own.
+pub fn height_search_sigma_mm(speed_mm_s: f64, sample_period_s: f64, passes: u16) -> f64 {
+    let timing_mm = speed_mm_s * (sample_period_s / 12f64.sqrt()).hypot(EDGE_JITTER_S);
+    let per_pass = POSE_NOISE_FLOOR_MM.powi(2) / 2.0 + timing_mm.powi(2) / 4.0;
+    (per_pass / f64::from(passes.max(1))).sqrt()
+}
+
 /// What one recorded circle gave.
 #[derive(Debug, Clone)]
 pub struct CircleData {

@@ -13,7 +13,7 @@ mod height_search;
 mod result;
 mod settings;
 
-pub use self::result::{CalibrationResult, CircleSummary, EstimateSummary};
+pub use self::result::{CalibrationResult, CircleSummary, EstimateSummary, TcpUncertainty};
 pub use self::settings::{CalibrationKind, CalibrationSettings, Estimator, ToolGuess};
 
 use nalgebra::{Isometry3, Point3, Translation3, Unit, UnitQuaternion, Vector3};

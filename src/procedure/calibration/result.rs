@@ -1,12 +1,12 @@
 //! What a calibration gives: both estimators' tool frames, the verdict, what each circle
 //! measured; and the final analysis that turns a finished recording into it.
 
-use nalgebra::{Isometry3, Unit, Vector3};
+use nalgebra::{Isometry3, Matrix3, Point3, SMatrix, Unit, Vector3};
 
 use super::analysis::{self, CircleData, detection_poses};
 use super::{CalibrationKind, CalibrationPlan, Estimator, role_name};
 use crate::geometry::{
-    Direction, PlanePoint, PoseFitUncertainty, SensorFrame, TcfDeviation, ToolAxis,
+    Direction, PlanePoint, PoseFit, PoseFitUncertainty, SensorFrame, TcfDeviation, ToolAxis,
     flange_from_tool,
 };
 use crate::procedure::{ProcedureError, Recording};
@@ -24,6 +24,40 @@ pub struct EstimateSummary {
     pub uncertainty: Option<PoseFitUncertainty>,
     pub latency_ms: Option<f64>,
     pub half_width_mm: [f64; 2],
+    /// Pose fit only: how far the tool frame may be from the truth, one σ.
+    pub tcp_uncertainty: Option<TcpUncertainty>,
+}
+
+/// One standard deviation of a calibrated tool frame: the tool point's covariance from the
+/// pose fit's (its axis) and the height search's expected error (the tip along the axis),
+/// with the reference's learned detection height (docs/method.md 3.5).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TcpUncertainty {
+    /// Covariance of the tool point, flange frame, mm².
+    pub covariance_mm2: Matrix3<f64>,
+    /// σ of the tool point along flange x, y and z, mm.
+    pub sigma_mm: [f64; 3],
+    /// √(trace): the RMS distance from the truth the covariance expects, mm.
+    pub position_mm: f64,
+    /// σ of the tool point along the tool axis, mm.
+    pub along_axis_mm: f64,
+    /// σ of the axis direction, degrees.
+    pub axis_deg: f64,
+}
+
+impl TcpUncertainty {
+    fn from_covariance(covariance_mm2: Matrix3<f64>, axis: &Vector3<f64>, axis_deg: f64) -> Self {
+        let sd = |k: usize| covariance_mm2[(k, k)].max(0.0).sqrt();
+        TcpUncertainty {
+            covariance_mm2,
+            sigma_mm: [sd(0), sd(1), sd(2)],
+            position_mm: covariance_mm2.trace().max(0.0).sqrt(),
+            along_axis_mm: (axis.transpose() * covariance_mm2 * axis)[(0, 0)]
+                .max(0.0)
+                .sqrt(),
+            axis_deg,
+        }
+    }
 }
 
 /// What one circle measured, for the result screen and the plots.
@@ -108,6 +142,7 @@ impl CalibrationPlan {
                     uncertainty: None,
                     latency_ms: None,
                     half_width_mm: circle_half_widths(circles).unwrap_or([widths; 2]),
+                    tcp_uncertainty: None,
                 })
             });
         let pose_lsq = estimates
@@ -124,6 +159,7 @@ impl CalibrationPlan {
                     uncertainty: Some(fit.uncertainty),
                     latency_ms: Some(fit.latency_s * 1e3),
                     half_width_mm: fit.half_width_mm,
+                    tcp_uncertainty: self.tcp_uncertainty(recording, fit, &poses, heights),
                 })
             });
         let applied_estimate = match self.settings.estimator {
@@ -294,6 +330,68 @@ impl CalibrationPlan {
 }
 
 impl CalibrationPlan {
+    /// How far the pose fit's tool frame may be from the truth: the fit's covariance of the
+    /// axis carried to the tip through the height search (by central differences of the
+    /// tip's construction), and the tip's error along the axis from the height search's own
+    /// passes and, but for a reference (whose tip is the taught one by definition), from the
+    /// reference's learned detection heights.
+    fn tcp_uncertainty(
+        &self,
+        recording: &Recording,
+        fit: &PoseFit,
+        poses: &[Isometry3<f64>; 2],
+        heights: [f64; 2],
+    ) -> Option<TcpUncertainty> {
+        let frame = self.analysis_frame();
+        let point = fit.axis.point_in_flange;
+        let direction = fit.axis.direction_in_flange.into_inner();
+        let theta = [
+            point.x,
+            point.y,
+            direction.x / direction.z,
+            direction.y / direction.z,
+        ];
+        let tip_of = |theta: &[f64; 4]| -> Option<Point3<f64>> {
+            let axis = ToolAxis {
+                point_in_flange: Point3::new(theta[0], theta[1], point.z),
+                direction_in_flange: Unit::new_normalize(Vector3::new(theta[2], theta[3], 1.0)),
+            };
+            analysis::tip_from_detection(&frame, &axis, poses, heights).ok()
+        };
+        let steps = [1e-4, 1e-4, 1e-6, 1e-6];
+        let mut jacobian = SMatrix::<f64, 3, 4>::zeros();
+        for (k, step) in steps.iter().enumerate() {
+            let (mut plus, mut minus) = (theta, theta);
+            plus[k] += step;
+            minus[k] -= step;
+            let column = (tip_of(&plus)? - tip_of(&minus)?) / (2.0 * step);
+            jacobian.set_column(k, &column);
+        }
+        let axis_covariance = fit.covariance.fixed_view::<4, 4>(0, 0).into_owned();
+        let mut covariance = jacobian * axis_covariance * jacobian.transpose();
+        let period = recording.sample_period_s().unwrap_or(0.002);
+        let s = &self.settings;
+        let mut along = match self.kind {
+            CalibrationKind::Reference => 0.0,
+            _ => analysis::height_search_sigma_mm(s.search_slow_mm_s, period, s.height_passes)
+                .powi(2),
+        };
+        if self.kind != CalibrationKind::Reference {
+            along += analysis::height_search_sigma_mm(
+                s.search_slow_mm_s,
+                period,
+                s.reference_height_passes,
+            )
+            .powi(2);
+        }
+        let u = fit.axis.direction_in_flange.into_inner();
+        covariance += u * u.transpose() * along;
+        let finite = covariance.iter().all(|v| v.is_finite());
+        finite.then(|| {
+            TcpUncertainty::from_covariance(covariance, &u, fit.uncertainty.axis_direction_deg)
+        })
+    }
+
     /// Each beam's tip detection height: a reference learns it from the taught TCF, the
     /// other kinds use the reference's.
     pub(super) fn detection_heights_for(&self, poses: &[Isometry3<f64>; 2]) -> [f64; 2] {
