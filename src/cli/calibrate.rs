@@ -353,6 +353,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
     } else {
         super::print_out(&job_table(&job));
     }
+    recorder.send_waiting();
     recorder.finish()?;
     match &result {
         Ok(_) => Ok(()),

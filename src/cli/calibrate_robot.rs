@@ -326,6 +326,7 @@ pub fn run(host: &str, args: &super::calibrate::Args, r: &RobotArgs) -> Result<(
         }
         super::print_out(&out);
     }
+    recorder.send_waiting();
     recorder.finish()?;
     result
         .map(|_| ())

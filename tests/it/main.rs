@@ -7,8 +7,11 @@ mod bad_input;
 mod calibration;
 mod cli;
 mod geometry;
+mod history;
 mod inputs;
 mod packaging;
+#[cfg(unix)]
+mod plant;
 mod report;
 mod sim;
 mod stop;

@@ -7,6 +7,7 @@
 
 use tcfcal_core::{geometry, procedure, robot, signal};
 
+pub mod arm;
 mod link;
 pub mod motion;
 pub mod noise;
@@ -16,7 +17,8 @@ pub mod technician;
 pub mod tool;
 pub mod training;
 
+pub use arm::{ArmSpec, HiddenError};
 pub use link::{GroundTruth, MAX_LAG_WALL_S, Pacing, SimError, SimLink};
 pub use scenario::{Scenario, ScenarioError};
-pub use sensor::{BeamFaults, BeamLine, Chatter, Misalignment};
+pub use sensor::{BeamFaults, BeamLine, Chatter, LatencyJumps, Misalignment};
 pub use tool::{Mounted, TipShape, ToolBody, ToolFault};

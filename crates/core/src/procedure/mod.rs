@@ -24,7 +24,7 @@ mod stop;
 pub use calibration::analysis::POSE_NOISE_FLOOR_MM;
 pub use calibration::{
     CalibrationKind, CalibrationPlan, CalibrationResult, CalibrationSettings, CircleSummary,
-    EstimateSummary, Estimator, ToolGuess, preview_circles, role_name,
+    EstimateSummary, Estimator, TcpUncertainty, ToolGuess, preview_circles, role_name,
 };
 pub use commissioning::{
     CommissioningPlan, CommissioningResult, CommissioningSettings, EdgeCapture, pin_pointing,
