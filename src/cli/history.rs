@@ -224,6 +224,18 @@ impl Recorder {
             None => Ok(()),
         }
     }
+
+    /// After the job's own runs: records and sends what waited from earlier runs.
+    pub fn send_waiting(&mut self) {
+        let Some(recording) = &mut self.recording else {
+            return;
+        };
+        let say = |text: &str| eprintln!("tcfcal: {text}");
+        let synced = recording.send_waiting(&say);
+        if synced.recorded + synced.sent > 0 {
+            eprintln!("tcfcal: {}", synced_text(&synced, recording));
+        }
+    }
 }
 
 impl RunRecorder for Recorder {
@@ -256,18 +268,6 @@ impl RunRecorder for Recorder {
                 self.not_recorded.get_or_insert_with(|| why.clone());
                 Err(why)
             }
-        }
-    }
-
-    /// After the job's own runs: records and sends what waited from earlier runs.
-    pub fn send_waiting(&mut self) {
-        let Some(recording) = &mut self.recording else {
-            return;
-        };
-        let say = |text: &str| eprintln!("tcfcal: {text}");
-        let synced = recording.send_waiting(&say);
-        if synced.recorded + synced.sent > 0 {
-            eprintln!("tcfcal: {}", synced_text(&synced, recording));
         }
     }
 }

@@ -38,14 +38,14 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 use nalgebra::{Isometry3, Translation3, Vector3};
 use thiserror::Error;
 
+use crate::dashboard::{self, DashboardClient, DashboardError};
+use crate::identity::{self, ControllerIdentity, Port, PortIdentity, SoftwareVersion};
+use crate::registers::{self as reg, Register};
 use crate::robot::ur_pose;
 use crate::robot::{
     DigitalInputs, Limits, LinkError, LinkState, Motion, MotionError, MotionId, MotionStatus,
     RobotLink, RobotMode, SafetyStatus, Sample,
 };
-use crate::dashboard::{self, DashboardClient, DashboardError};
-use crate::identity::{self, ControllerIdentity, Port, PortIdentity, SoftwareVersion};
-use crate::registers::{self as reg, Register};
 use crate::rtde::client::{OutputSample, RtdeClient, RtdeError, state_outputs};
 use crate::rtde::codec::{ControllerVersion, Value};
 use crate::rtde::recipe::{Recipe, RecipeError};
