@@ -361,7 +361,7 @@ fn robot_settings_are_checked_before_connecting() {
             "its own input",
         ),
         (good, &["--x-beam-input", "16"][..], "no digital input"),
-        (good, &["--watchdog-ms", "5"][..], "Watchdog"),
+        (good, &["--watchdog-ms", "5"][..], "--watchdog-ms"),
         (good, &["--dashboard-port", "9"][..], "four different ports"),
         ("0,0,150", &[][..], "Taught TCF"),
     ] {

@@ -337,6 +337,9 @@ impl WorkerThread {
         // A run's end frees the way for the next Start before the window hears of it.
         if self.in_run && event.ends_a_run() {
             self.end_run();
+            // Where the run left the robot, before its end: the model judges the next Start
+            // (a pin left turned, the first move) from that, never from a pose seen mid-run.
+            self.idle_poll();
         }
         let urgent = !matches!(event, Event::Samples(_) | Event::Beams { .. });
         let repaint_after = if urgent { Duration::ZERO } else { LIVE_REFRESH };

@@ -221,14 +221,17 @@ pub fn inspect(connection: &Connection, shown: &str) -> Result<Inspected, Histor
         path: shown.to_owned(),
         source: e,
     };
-    let application_id: i32 = connection
-        .query_row("PRAGMA application_id", [], |r| r.get(0))
-        .map_err(sql)?;
-    let version: i64 = connection
-        .query_row("PRAGMA user_version", [], |r| r.get(0))
-        .map_err(sql)?;
-    let tables: i64 = connection
-        .query_row("SELECT count(*) FROM sqlite_master", [], |r| r.get(0))
+    // One statement, so one snapshot: read one by one outside a transaction, another
+    // process creating the same new history could commit between the reads (no id yet, then
+    // its tables), and the half-seen file would pass for another program's.
+    let (application_id, version, tables): (i32, i64, i64) = connection
+        .query_row(
+            "SELECT (SELECT application_id FROM pragma_application_id()), \
+                    (SELECT user_version FROM pragma_user_version()), \
+                    (SELECT count(*) FROM sqlite_master)",
+            [],
+            |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?)),
+        )
         .map_err(sql)?;
     let fresh = application_id == 0 && version == 0 && tables == 0;
     if !fresh && application_id != APPLICATION_ID {

@@ -181,7 +181,13 @@ fn a_new_frame_that_differs_asks_keep_or_replace_and_every_commissioning_is_reco
         Duration::from_secs(60),
     );
     assert!(rows.is_empty(), "recorded before the answer: {rows:?}");
-    let change = model.frame_change.clone().expect("asks keep or replace");
+    let change = model.frame_change.clone().unwrap_or_else(|| {
+        panic!(
+            "asks keep or replace; error {:?}, log {:?}",
+            model.error,
+            model.log.iter().rev().take(6).collect::<Vec<_>>()
+        )
+    });
     assert!(change.difference.beyond_uncertainty());
     assert!(
         (change.difference.epsilon_deg - 1.5).abs() < 0.2,
