@@ -142,7 +142,7 @@ impl PlantHistory {
     pub fn init(target: &PlantTarget) -> Result<Initialised, HistoryError> {
         let mut link = Link::connect(target).map_err(|e| error(target, e))?;
         let shown = target.shown();
-        let outcome = link
+        link
             .call(async |c| {
                 let tx = c.transaction().await?;
                 tx.execute("SELECT pg_advisory_xact_lock($1)", &[&schema::INIT_LOCK])
@@ -240,8 +240,7 @@ impl PlantHistory {
                     ),
                 },
                 e => error(target, e),
-            })?;
-        outcome
+            })?
     }
 
     pub fn shown(&self) -> &str {
