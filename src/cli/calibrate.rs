@@ -2,15 +2,14 @@
 //! sensor, calibrate the reference tool, apply a fault, recalibrate or check) with the
 //! result, the deviation from the reference and the error against the ground truth.
 
-use std::path::PathBuf;
-
 use serde::Serialize;
 
 use super::Failure;
+use super::job_options::{JobOptions, check_trace_path};
 use crate::files::results::SensorFrameReport;
 use crate::files::results::{CalibrationReport, DeviationReport, TcfReport};
 use crate::geometry::TcfDeviation;
-use crate::procedure::{CalibrationKind, CalibrationSettings, Estimator};
+use crate::procedure::{CalibrationKind, CalibrationSettings};
 use crate::sim::{Scenario, ToolFault};
 use crate::workflow::virtual_cell::VirtualCell;
 
@@ -48,9 +47,6 @@ pub struct Args {
         conflicts_with = "robot"
     )]
     fault: String,
-    /// Run a quick check instead of a full recalibration
-    #[arg(long)]
-    pub(super) check: bool,
     /// Repeat study: calibrate the same tool state this many times in all and report the
     /// repeatability (sample RMS distance of the TCPs from their mean, N − 1); at most 1000
     #[arg(
@@ -60,32 +56,8 @@ pub struct Args {
         conflicts_with = "robot"
     )]
     repeat: usize,
-    /// Which estimator's result is applied
-    #[arg(long, value_enum, default_value = "pose-lsq")]
-    pub(super) estimator: EstimatorArg,
-    /// Write the recalibration's trace here (see docs/trace-format.md)
-    #[arg(long)]
-    pub(super) trace: Option<PathBuf>,
-    /// Print JSON instead of tables
-    #[arg(long)]
-    pub(super) json: bool,
     #[command(flatten)]
-    pub(super) history: super::history::RecordArgs,
-}
-
-#[derive(Debug, Clone, Copy, clap::ValueEnum)]
-pub enum EstimatorArg {
-    PoseLsq,
-    Timing,
-}
-
-impl From<EstimatorArg> for Estimator {
-    fn from(e: EstimatorArg) -> Self {
-        match e {
-            EstimatorArg::PoseLsq => Estimator::PoseLsq,
-            EstimatorArg::Timing => Estimator::Timing,
-        }
-    }
+    pub(super) job: JobOptions,
 }
 
 /// What `--fault` asks for.
@@ -181,57 +153,18 @@ struct RepeatReport {
     max_error_mm: Option<f64>,
 }
 
-/// Refuses a `--trace` path that cannot be written (`files::check_output`), that is one of
-/// the command's inputs (the history, the scenario or stations file) or in the history's
-/// trace folder, before anything runs.
-pub(super) fn check_trace_path(
-    args: &Args,
-    other_inputs: &[(&str, &std::path::Path)],
-) -> Result<(), Failure> {
-    let Some(trace) = &args.trace else {
-        return Ok(());
-    };
-    // Checked now, not after the whole job: a name too long, a missing folder.
-    crate::files::check_output("--trace", trace).map_err(Failure::BadInput)?;
-    let db = args.history.db_path();
-    let mut inputs: Vec<(&str, &std::path::Path)> = other_inputs.to_vec();
-    if let Some(db) = &db {
-        inputs.push(("the history (--db)", db));
-    }
-    crate::files::refuse_output_over_input("--trace", trace, &inputs).map_err(Failure::BadInput)?;
-    if let (Some(db), Some(folder)) = (&db, trace.parent()) {
-        let traces = db
-            .parent()
-            .unwrap_or(std::path::Path::new("."))
-            .join(crate::history::TRACE_FOLDER);
-        let folder = if folder.as_os_str().is_empty() {
-            std::path::Path::new(".")
-        } else {
-            folder
-        };
-        if trace.exists() && crate::files::same_file(folder, &traces) {
-            return Err(Failure::BadInput(format!(
-                "--trace {} is in the history's trace folder {}, where it would replace a recorded run's trace; write it elsewhere",
-                trace.display(),
-                traces.display()
-            )));
-        }
-    }
-    Ok(())
-}
-
 pub fn run(args: &Args) -> Result<(), Failure> {
     if let Some(host) = &args.robot {
-        return super::calibrate_robot::run(host, args, &args.robot_options);
+        return super::calibrate_robot::run(host, &args.job, &args.robot_options);
     }
     check_trace_path(
-        args,
+        &args.job,
         &[("--scenario", std::path::Path::new(&args.scenario))],
     )?;
     let scenario = Scenario::load(&args.scenario).map_err(|e| Failure::BadInput(e.to_string()))?;
     let fault_arg = parse_fault(&args.fault).map_err(Failure::BadInput)?;
     let settings = CalibrationSettings {
-        estimator: args.estimator.into(),
+        estimator: args.job.estimator.into(),
         ..CalibrationSettings::default()
     };
     let name = scenario.name.clone();
@@ -242,7 +175,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
             args.repeat
         )));
     }
-    let mut recorder = args.history.recorder([
+    let mut recorder = args.job.history.recorder([
         &format!("virtual cell {name}"),
         "virtual sensor",
         "virtual tool",
@@ -256,7 +189,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
         FaultChoice::None => None,
         FaultChoice::Random => Some(cell.technician.random_fault()),
     };
-    let kind = if args.check {
+    let kind = if args.job.check {
         CalibrationKind::Check
     } else {
         CalibrationKind::Full
@@ -266,7 +199,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
     let (result, trace, truth, study) =
         if args.repeat > 1 {
             let total = args.repeat;
-            let show = !args.json && total >= 20;
+            let show = !args.job.json && total >= 20;
             let repeat = cell.repeat_study(
                 fault,
                 kind,
@@ -309,7 +242,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
                 .reduce(f64::max),
         }
     });
-    if let (Some(path), Some(trace)) = (&args.trace, &trace) {
+    if let (Some(path), Some(trace)) = (&args.job.trace, &trace) {
         trace
             .write(path)
             .map_err(|e| Failure::Procedure(e.to_string()))?;
@@ -346,7 +279,7 @@ pub fn run(args: &Args) -> Result<(), Failure> {
             ),
         },
     };
-    if args.json {
+    if args.job.json {
         let text =
             serde_json::to_string_pretty(&job).map_err(|e| Failure::Procedure(e.to_string()))?;
         super::print_out(&format!("{text}\n"));

@@ -9,6 +9,7 @@ use std::path::PathBuf;
 use serde::Serialize;
 
 use super::Failure;
+use super::job_options::{JobOptions, check_trace_path};
 use crate::files::results::CalibrationReport;
 use crate::files::results::SensorFrameReport;
 use crate::procedure::sensor_body::SensorBody;
@@ -130,13 +131,13 @@ impl Watch for Notes {
     }
 }
 
-pub fn run(host: &str, args: &super::calibrate::Args, r: &RobotArgs) -> Result<(), Failure> {
+pub fn run(host: &str, args: &JobOptions, r: &RobotArgs) -> Result<(), Failure> {
     let stations_path = r.stations.as_ref().ok_or_else(|| {
         Failure::BadInput(
             "--robot needs --stations FILE: where the pin was jogged near A, B, C, D".into(),
         )
     })?;
-    super::calibrate::check_trace_path(args, &[("--stations", stations_path)])?;
+    check_trace_path(args, &[("--stations", stations_path)])?;
     let stations = crate::files::stations::read(stations_path)
         .map_err(|e| Failure::BadInput(e.to_string()))?;
     crate::procedure::stations_check::check_stations(&stations)

@@ -6,6 +6,7 @@ mod bench;
 mod calibrate;
 mod calibrate_robot;
 mod history;
+mod job_options;
 mod report;
 mod sensor_frame;
 mod sim_controller;

@@ -550,10 +550,7 @@ fn submodule_graph(module: &ModuleDir) -> BTreeMap<String, BTreeSet<String>> {
 /// Cycles found when this check was written, each being broken by the work named beside it;
 /// a cycle is matched by its module file and its members, and an entry that no longer
 /// matches a cycle fails the test so the list only shrinks.
-const CYCLES_BEING_BROKEN: &[(&str, &[&str])] = &[
-    // The command line's calibrate and calibrate --robot become one job (issue 20 part 2).
-    ("src/cli/mod.rs", &["calibrate", "calibrate_robot"]),
-];
+const CYCLES_BEING_BROKEN: &[(&str, &[&str])] = &[];
 
 #[test]
 fn no_import_cycle_inside_any_module() {
