@@ -17,6 +17,7 @@ use tcfcal_ur as ur;
 pub mod history;
 mod intents;
 mod outcomes;
+mod screen;
 pub mod sensor_view;
 pub mod session;
 mod vocabulary;
@@ -42,64 +43,9 @@ pub use crate::workflow::{
 };
 pub use history::{HistoryRow, HistoryScreen, Record};
 pub use outcomes::{ShellEvent, WrittenFile};
+pub use screen::Screen;
 pub use vocabulary::{Command, Event, RobotCommissioning, RobotStatus};
 pub use worker::{Worker, WorkerGone};
-
-/// The screens, in the order the job goes.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Screen {
-    Cell,
-    Commissioning,
-    Perpendicularity,
-    Reference,
-    Calibrate,
-    Troubleshoot,
-    /// The recorded runs per tool and their drift (not a step of the job).
-    History,
-}
-
-impl Screen {
-    pub const ALL: [Screen; 7] = [
-        Screen::Cell,
-        Screen::Commissioning,
-        Screen::Perpendicularity,
-        Screen::Reference,
-        Screen::Calibrate,
-        Screen::Troubleshoot,
-        Screen::History,
-    ];
-
-    /// The name on the navigation button.
-    pub fn title(self) -> &'static str {
-        match self {
-            Screen::Cell => "1 Cell",
-            Screen::Commissioning => "2 Sensor commissioning",
-            Screen::Perpendicularity => "3 Perpendicularity",
-            Screen::Reference => "4 Reference tool",
-            Screen::Calibrate => "5 Calibrate / Check",
-            Screen::Troubleshoot => "6 Troubleshoot",
-            Screen::History => "History",
-        }
-    }
-
-    /// The name used by `--view`.
-    pub fn view_name(self) -> &'static str {
-        match self {
-            Screen::Cell => "cell",
-            Screen::Commissioning => "commissioning",
-            Screen::Perpendicularity => "perpendicularity",
-            Screen::Reference => "reference",
-            Screen::Calibrate => "calibrate",
-            Screen::Troubleshoot => "troubleshoot",
-            Screen::History => "history",
-        }
-    }
-
-    pub fn from_view_name(name: &str) -> Option<Screen> {
-        Screen::ALL.into_iter().find(|s| s.view_name() == name)
-    }
-}
 
 /// What is known about the connected cell.
 #[derive(Debug, Clone, PartialEq)]
