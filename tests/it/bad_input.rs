@@ -398,7 +398,7 @@ fn cases() -> Vec<Case> {
                 write(
                     d,
                     "session.json",
-                    &text.replacen("\"version\": 1", "\"version\": 1, \"version\": 1", 1),
+                    &text.replacen("\"version\": 2", "\"version\": 2, \"version\": 2", 1),
                 )
             },
             args: || {

@@ -99,7 +99,7 @@ impl Model {
                 Vec::new()
             }
             Intent::SetObliqueCorrection(on) => {
-                self.oblique_correction = on;
+                self.settings.oblique_correction = on;
                 self.unsaved = true;
                 Vec::new()
             }

@@ -444,8 +444,9 @@ pub struct Model {
     /// The last TCF published to the robot's program (Apply), as reported back.
     pub published: Option<Publication>,
     pub calibration_kind: CalibrationKind,
+    /// What the calibrations run with; `settings.oblique_correction` is screen 3's switch
+    /// (the one place it is kept).
     pub settings: CalibrationSettings,
-    pub oblique_correction: bool,
     pub last: Option<Finished>,
     /// The last result of an opened session: shown (never applied) and saved again until
     /// this app measures a result of its own.
@@ -512,7 +513,6 @@ impl Model {
             published: None,
             calibration_kind: CalibrationKind::Full,
             settings: CalibrationSettings::default(),
-            oblique_correction: true,
             last: None,
             opened_result: None,
             live: LiveBuffers::default(),
@@ -862,8 +862,7 @@ impl Model {
         if let Some(advice) = self.remount_blocks() {
             return Err(PlanError::Remount(advice));
         }
-        let mut settings = self.settings;
-        settings.oblique_correction = self.oblique_correction;
+        let settings = self.settings;
         match kind {
             CalibrationKind::Reference => Ok(CalibrationPlan {
                 kind,

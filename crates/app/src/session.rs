@@ -38,7 +38,6 @@ impl Model {
                 site: p.site.clone(),
             }),
             calibration_kind: model.calibration_kind,
-            oblique_correction: model.oblique_correction,
             settings: model.settings,
             // An opened session's result is kept until a run replaces it: opening and saving
             // again loses nothing.
@@ -83,7 +82,6 @@ impl Model {
             site: p.site.clone(),
         });
         model.calibration_kind = this.calibration_kind;
-        model.oblique_correction = this.oblique_correction;
         model.settings = this.settings;
         model.last = None;
         model.opened_result = this.last_result.clone();

@@ -15,8 +15,11 @@ use crate::workflow::{CellChoice, Commissioned, Identifiers, InjectedFaults, Mea
 
 /// The `format` field every session file carries.
 pub const FORMAT: &str = "tcfcal-session";
-/// The version this build writes and reads.
-pub const VERSION: u32 = 1;
+/// The version this build writes; it reads [`VERSION_1`] files too.
+pub const VERSION: u32 = 2;
+/// The version before: the oblique-correction switch stood beside the settings, as a
+/// top-level `oblique_correction`, and was the one that counted.
+pub const VERSION_1: u32 = 1;
 
 /// Why a session file cannot be used.
 #[derive(Debug, thiserror::Error)]
@@ -28,7 +31,9 @@ pub enum SessionError {
     },
     #[error("{path} is not a tcfcal session: {message}")]
     Foreign { path: String, message: String },
-    #[error("{path} is a tcfcal session of version {version}; this build reads version {VERSION}")]
+    #[error(
+        "{path} is a tcfcal session of version {version}; this build reads versions {VERSION_1} and {VERSION}"
+    )]
     Version { path: String, version: u32 },
     #[error("{path}: {message}")]
     Content { path: String, message: String },
@@ -102,7 +107,7 @@ pub struct SessionFile {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub published_tcf: Option<StoredPublication>,
     pub calibration_kind: CalibrationKind,
-    pub oblique_correction: bool,
+    /// What the calibrations run with; `settings.oblique_correction` is screen 3's switch.
     pub settings: CalibrationSettings,
     /// The last calibration or check (for display; not applied on open).
     pub last_result: Option<CalibrationReport>,
@@ -194,8 +199,15 @@ impl SessionFile {
                 });
             }
         }
+        let mut value = value;
         match crate::files::json::check_version(&value, VERSION) {
             Ok(()) => {}
+            Err(crate::files::json::VersionProblem::Other(v)) if v == u64::from(VERSION_1) => {
+                upgrade_from_version_1(&mut value).map_err(|message| SessionError::Content {
+                    path: source.into(),
+                    message,
+                })?;
+            }
             Err(crate::files::json::VersionProblem::Other(v)) => {
                 return Err(SessionError::Version {
                     path: source.into(),
@@ -253,6 +265,28 @@ impl SessionFile {
     }
 }
 
+/// A version 1 session as version 2: its top-level `oblique_correction`, the switch that
+/// counted, goes into `settings` (where version 1 files hold the default, never read).
+fn upgrade_from_version_1(value: &mut serde_json::Value) -> Result<(), String> {
+    let Some(file) = value.as_object_mut() else {
+        return Err("not a JSON object".into());
+    };
+    let oblique = match file.remove("oblique_correction") {
+        Some(serde_json::Value::Bool(on)) => on,
+        Some(other) => {
+            return Err(format!(
+                "field `oblique_correction`: {other} is not true or false"
+            ));
+        }
+        None => return Err("missing field `oblique_correction`".into()),
+    };
+    if let Some(settings) = file.get_mut("settings").and_then(|s| s.as_object_mut()) {
+        settings.insert("oblique_correction".into(), oblique.into());
+    }
+    file.insert("version".into(), VERSION.into());
+    Ok(())
+}
+
 /// Where the autosave lives: the platform's data folder, `tcfcal/autosave-session.json`.
 pub fn autosave_path() -> Option<PathBuf> {
     Some(crate::files::data_folder()?.join("autosave-session.json"))
@@ -271,8 +305,66 @@ mod tests {
         let err = SessionFile::parse(r#"{"format": "tcfcal-session", "version": 99}"#, "x.json")
             .unwrap_err();
         assert!(err.to_string().contains("version 99"), "{err}");
-        let err = SessionFile::parse(r#"{"format": "tcfcal-session", "version": 1}"#, "x.json")
+        let err = SessionFile::parse(r#"{"format": "tcfcal-session", "version": 2}"#, "x.json")
             .unwrap_err();
         assert!(err.to_string().contains("x.json"), "{err}");
+    }
+
+    /// A session as a build of version 1 wrote it: the switch at the top, and the settings'
+    /// own field at its default (it was never read).
+    fn version_1_text(top_level_oblique: &str) -> String {
+        let mut value = serde_json::to_value(SessionFile {
+            format: FORMAT.into(),
+            version: VERSION_1,
+            cell: CellChoice::default(),
+            identifiers: Identifiers::default(),
+            faults: InjectedFaults::default(),
+            commissioning: None,
+            reference: None,
+            current_tcf: None,
+            published_tcf: None,
+            calibration_kind: CalibrationKind::Full,
+            settings: CalibrationSettings::default(),
+            last_result: None,
+        })
+        .unwrap();
+        assert_eq!(value["settings"]["oblique_correction"], true);
+        value["oblique_correction"] = serde_json::from_str(top_level_oblique).unwrap();
+        value.to_string()
+    }
+
+    #[test]
+    fn a_version_1_session_keeps_its_oblique_switch_and_is_written_as_version_2() {
+        // Issue 20: the model and the settings both held the switch, and the file stored
+        // both; version 1's top-level one was the one that counted.
+        let file = SessionFile::parse(&version_1_text("false"), "old.json").unwrap();
+        assert!(!file.settings.oblique_correction);
+        assert_eq!(file.version, VERSION);
+        let written: serde_json::Value = serde_json::from_str(&file.to_json()).unwrap();
+        assert_eq!(written["version"], 2);
+        assert_eq!(written["settings"]["oblique_correction"], false);
+        assert!(written.get("oblique_correction").is_none(), "{written}");
+        assert_eq!(
+            SessionFile::parse(&file.to_json(), "new.json").unwrap(),
+            file
+        );
+        // The switch on is read as on.
+        let on = SessionFile::parse(&version_1_text("true"), "old.json").unwrap();
+        assert!(on.settings.oblique_correction);
+        // A version 1 file without its switch, or with a non-boolean one, is refused naming it.
+        let err = SessionFile::parse(&version_1_text("\"off\""), "old.json").unwrap_err();
+        assert!(err.to_string().contains("`oblique_correction`"), "{err}");
+        assert!(err.to_string().contains("old.json"), "{err}");
+        let mut missing: serde_json::Value = serde_json::from_str(&version_1_text("true")).unwrap();
+        missing
+            .as_object_mut()
+            .unwrap()
+            .remove("oblique_correction");
+        let err = SessionFile::parse(&missing.to_string(), "old.json").unwrap_err();
+        assert!(err.to_string().contains("oblique_correction"), "{err}");
+        // In version 2 the top-level field is unknown, as any other.
+        let mut doubled = written.clone();
+        doubled["oblique_correction"] = true.into();
+        assert!(SessionFile::parse(&doubled.to_string(), "new.json").is_err());
     }
 }
