@@ -168,14 +168,17 @@ impl TcfcalApp {
 
     /// Hands the model what the shell did and carries out what it asks next.
     fn take_in(&mut self, event: ShellEvent) {
-        for effect in self.model.on_shell_event(event) {
+        for effect in self
+            .model
+            .on_shell_event(event, crate::history::now_unix_s())
+        {
             self.carry_out_windowless(effect);
         }
     }
 
     /// Handles an intent as if the user had asked for it (tests, `--screenshot`).
     pub fn apply(&mut self, ctx: &egui::Context, intent: Intent) {
-        let effects = self.model.on_intent(intent);
+        let effects = self.model.on_intent(intent, crate::history::now_unix_s());
         for effect in effects {
             self.carry_out(ctx, effect);
         }
@@ -185,7 +188,7 @@ impl TcfcalApp {
     /// finished runs.
     pub fn pump(&mut self) {
         for event in self.worker.drain() {
-            for effect in self.model.on_event(event) {
+            for effect in self.model.on_event(event, crate::history::now_unix_s()) {
                 self.carry_out_windowless(effect);
             }
         }
@@ -208,7 +211,7 @@ impl TcfcalApp {
             Effect::Worker(command) => {
                 if let Err(gone) = self.worker.send(command) {
                     let lost = crate::app::Event::LinkLost(gone.to_string());
-                    for effect in self.model.on_event(lost) {
+                    for effect in self.model.on_event(lost, crate::history::now_unix_s()) {
                         self.carry_out_windowless(effect);
                     }
                 }

@@ -5,6 +5,7 @@
 // they matter, the others (history records, empty lists) are left.
 #![allow(unused_must_use)]
 
+use crate::NOW;
 use std::time::{Duration, Instant};
 
 use nalgebra::{Isometry3, Point3};
@@ -37,9 +38,9 @@ fn settle(model: &mut Model, worker: &Worker, limit: Duration) {
     let start = Instant::now();
     while start.elapsed() < limit {
         if let Some(event) = worker.wait(Duration::from_millis(50)) {
-            model.on_event(event);
+            model.on_event(event, NOW);
             for event in worker.drain() {
-                model.on_event(event);
+                model.on_event(event, NOW);
             }
         }
         if !model.is_running() {
@@ -55,7 +56,7 @@ fn settle(model: &mut Model, worker: &Worker, limit: Duration) {
 
 /// Asks for `intent`, carries out what it asks of the worker, and waits for the run to end.
 fn act(model: &mut Model, worker: &Worker, intent: Intent, limit: Duration) {
-    let effects = model.on_intent(intent);
+    let effects = model.on_intent(intent, NOW);
     carry_out(model, worker, effects);
     settle(model, worker, limit);
 }
@@ -75,7 +76,7 @@ fn carry_out(model: &mut Model, worker: &Worker, effects: Vec<Effect>) {
 #[test]
 fn navigation_changes_only_the_screen() {
     let mut model = Model::new();
-    let effects = model.on_intent(Intent::Navigate(Screen::Troubleshoot));
+    let effects = model.on_intent(Intent::Navigate(Screen::Troubleshoot), NOW);
     assert!(effects.is_empty());
     assert_eq!(model.screen, Screen::Troubleshoot);
     assert!(!model.unsaved);
@@ -84,8 +85,8 @@ fn navigation_changes_only_the_screen() {
 #[test]
 fn connect_asks_the_worker_and_waits() {
     let mut model = Model::new();
-    model.on_intent(Intent::ChooseCell(fast_cell()));
-    let effects = model.on_intent(Intent::Connect);
+    model.on_intent(Intent::ChooseCell(fast_cell()), NOW);
+    let effects = model.on_intent(Intent::Connect, NOW);
     assert!(matches!(
         effects.as_slice(),
         [Effect::Worker(Command::Connect { .. })]
@@ -97,17 +98,17 @@ fn connect_asks_the_worker_and_waits() {
 #[test]
 fn nothing_starts_before_its_prerequisites() {
     let mut model = Model::new();
-    assert!(model.on_intent(Intent::StartCommissioning).is_empty());
+    assert!(model.on_intent(Intent::StartCommissioning, NOW).is_empty());
     assert!(model.error.as_deref().unwrap_or("").contains("connect"));
-    assert!(model.on_intent(Intent::StartReference).is_empty());
-    assert!(model.on_intent(Intent::StartCalibration).is_empty());
+    assert!(model.on_intent(Intent::StartReference, NOW).is_empty());
+    assert!(model.on_intent(Intent::StartCalibration, NOW).is_empty());
     assert!(!model.is_running());
 }
 
 #[test]
 fn stop_raises_the_flag_even_when_idle() {
     let mut model = Model::new();
-    assert_eq!(model.on_intent(Intent::Stop), vec![Effect::RaiseStop]);
+    assert_eq!(model.on_intent(Intent::Stop, NOW), vec![Effect::RaiseStop]);
 }
 
 /// A UR form for a virtual controller on this machine.
@@ -135,7 +136,7 @@ fn start_controller(seed: u64) -> tcfcal::virtual_controller::VirtualController 
 /// Chooses the UR robot `setup` and connects; the controller's answer, or a panic naming why
 /// it did not connect.
 fn connect_ur(model: &mut Model, worker: &Worker, setup: UrSetup) -> RobotInfo {
-    model.on_intent(Intent::ChooseCell(CellChoice::Ur(Box::new(setup))));
+    model.on_intent(Intent::ChooseCell(CellChoice::Ur(Box::new(setup))), NOW);
     act(model, worker, Intent::Connect, Duration::from_secs(20));
     model
         .cell
@@ -149,7 +150,7 @@ fn wait_for_robot_status(model: &mut Model, worker: &Worker) -> RobotStatus {
     let start = Instant::now();
     while model.robot_status.is_none() && start.elapsed() < Duration::from_secs(5) {
         if let Some(event) = worker.wait(Duration::from_millis(50)) {
-            model.on_event(event);
+            model.on_event(event, NOW);
         }
     }
     model.robot_status.expect("live robot state")
@@ -231,8 +232,11 @@ fn ur_form_fields_are_checked_with_what_to_fix() {
     ];
     for (setup, expected) in cases {
         let mut model = Model::new();
-        model.on_intent(Intent::ChooseCell(CellChoice::Ur(Box::new(setup.clone()))));
-        let effects = model.on_intent(Intent::Connect);
+        model.on_intent(
+            Intent::ChooseCell(CellChoice::Ur(Box::new(setup.clone()))),
+            NOW,
+        );
+        let effects = model.on_intent(Intent::Connect, NOW);
         assert!(effects.is_empty(), "{setup:?} was not refused");
         assert_eq!(model.run, RunState::Idle);
         let error = model.error.clone().unwrap_or_default();
@@ -256,12 +260,15 @@ fn a_refused_ur_connection_says_where_it_tried() {
         .port();
     let mut model = Model::new();
     let worker = Worker::spawn(|| {});
-    model.on_intent(Intent::ChooseCell(CellChoice::Ur(Box::new(UrSetup {
-        address: "127.0.0.1".into(),
-        rtde_port: port,
-        ..UrSetup::default()
-    }))));
-    let effects = model.on_intent(Intent::Connect);
+    model.on_intent(
+        Intent::ChooseCell(CellChoice::Ur(Box::new(UrSetup {
+            address: "127.0.0.1".into(),
+            rtde_port: port,
+            ..UrSetup::default()
+        }))),
+        NOW,
+    );
+    let effects = model.on_intent(Intent::Connect, NOW);
     assert!(matches!(
         effects.as_slice(),
         [Effect::Worker(Command::ConnectUr(_))]
@@ -331,12 +338,12 @@ fn on_a_ur_robot_runs_wait_for_the_tool_change_and_a_lost_link_stops_everything(
     assert_eq!(status.robot_mode, tcfcal::robot::RobotMode::Running);
 
     // Without jog stations commissioning is refused, saying which are missing.
-    assert!(model.on_intent(Intent::StartCommissioning).is_empty());
+    assert!(model.on_intent(Intent::StartCommissioning, NOW).is_empty());
     let error = model.error.clone().unwrap_or_default();
     assert!(error.contains("A, B, C, D missing"), "{error}");
     // Teach all four at the flange as it is: then the run waits for the pin.
     for i in 0..4 {
-        assert!(model.on_intent(Intent::TeachStation(i)).is_empty());
+        assert!(model.on_intent(Intent::TeachStation(i), NOW).is_empty());
     }
     let CellChoice::Ur(setup) = &model.cell_choice else {
         panic!("the cell changed")
@@ -366,11 +373,15 @@ fn on_a_ur_robot_runs_wait_for_the_tool_change_and_a_lost_link_stops_everything(
             }
         }
     }
-    assert!(in_metres.on_intent(Intent::StartCommissioning).is_empty());
+    assert!(
+        in_metres
+            .on_intent(Intent::StartCommissioning, NOW)
+            .is_empty()
+    );
     let error = in_metres.error.clone().unwrap_or_default();
     assert!(error.contains("look like metres"), "{error}");
     assert!(in_metres.tool_change.is_none());
-    assert!(model.on_intent(Intent::StartCommissioning).is_empty());
+    assert!(model.on_intent(Intent::StartCommissioning, NOW).is_empty());
     assert!(!model.is_running());
     let ask = model.tool_change.as_ref().map(|c| c.ask.clone());
     assert!(
@@ -380,9 +391,9 @@ fn on_a_ur_robot_runs_wait_for_the_tool_change_and_a_lost_link_stops_everything(
         "{ask:?}"
     );
     // Stop cancels a waiting run; nothing was sent.
-    assert_eq!(model.on_intent(Intent::Stop), vec![Effect::RaiseStop]);
+    assert_eq!(model.on_intent(Intent::Stop, NOW), vec![Effect::RaiseStop]);
     assert!(model.tool_change.is_none());
-    assert!(model.on_intent(Intent::ConfirmToolChange).is_empty());
+    assert!(model.on_intent(Intent::ConfirmToolChange, NOW).is_empty());
     assert!(
         model
             .error
@@ -396,14 +407,14 @@ fn on_a_ur_robot_runs_wait_for_the_tool_change_and_a_lost_link_stops_everything(
     let start = Instant::now();
     while model.cell.is_some() && start.elapsed() < Duration::from_secs(10) {
         if let Some(event) = worker.wait(Duration::from_millis(50)) {
-            model.on_event(event);
+            model.on_event(event, NOW);
         }
     }
     assert!(model.cell.is_none(), "the lost link did not show");
     assert!(model.robot_status.is_none());
     let error = model.error.clone().unwrap_or_default();
     assert!(error.contains("link to the robot was lost"), "{error}");
-    assert!(model.on_intent(Intent::StartCommissioning).is_empty());
+    assert!(model.on_intent(Intent::StartCommissioning, NOW).is_empty());
 }
 
 /// The first move is shown before Start; a robot jogged after Start (while the technician
@@ -417,13 +428,13 @@ fn a_robot_moved_after_start_does_not_make_the_first_move_shown() {
     connect_ur(&mut model, &worker, ur_setup_for(&controller));
     wait_for_robot_status(&mut model, &worker);
     for i in 0..4 {
-        assert!(model.on_intent(Intent::TeachStation(i)).is_empty());
+        assert!(model.on_intent(Intent::TeachStation(i), NOW).is_empty());
     }
     let shown = model
         .commissioning_first_move()
         .expect("on a robot")
         .expect("plausible stations");
-    assert!(model.on_intent(Intent::StartCommissioning).is_empty());
+    assert!(model.on_intent(Intent::StartCommissioning, NOW).is_empty());
     assert!(model.tool_change.is_some(), "{:?}", model.error);
 
     // While the pin is mounted, the flange is jogged 60 mm sideways: the first move from
@@ -443,7 +454,7 @@ fn a_robot_moved_after_start_does_not_make_the_first_move_shown() {
     let start = Instant::now();
     while start.elapsed() < Duration::from_millis(300) {
         if let Some(event) = worker.wait(Duration::from_millis(50)) {
-            model.on_event(event);
+            model.on_event(event, NOW);
         }
     }
     let now = model
@@ -475,9 +486,9 @@ fn a_robot_moved_after_start_does_not_make_the_first_move_shown() {
     assert!(drift < 0.01, "the robot moved {drift} mm after the refusal");
     assert!(model.commissioned.is_none());
     // A new Start asks again, for the move from here.
-    assert!(model.on_intent(Intent::StartCommissioning).is_empty());
+    assert!(model.on_intent(Intent::StartCommissioning, NOW).is_empty());
     assert!(model.tool_change.is_some(), "{:?}", model.error);
-    assert_eq!(model.on_intent(Intent::Stop), vec![Effect::RaiseStop]);
+    assert_eq!(model.on_intent(Intent::Stop, NOW), vec![Effect::RaiseStop]);
     drop(worker);
     controller.shutdown();
 }
@@ -485,22 +496,25 @@ fn a_robot_moved_after_start_does_not_make_the_first_move_shown() {
 #[test]
 fn apply_and_the_jog_stations_are_refused_without_what_they_need() {
     let mut model = Model::new();
-    assert!(model.on_intent(Intent::ApplyToRobot).is_empty());
+    assert!(model.on_intent(Intent::ApplyToRobot, NOW).is_empty());
     assert!(model.error.as_deref().unwrap_or("").contains("no result"));
-    assert!(model.on_intent(Intent::TeachStation(0)).is_empty());
+    assert!(model.on_intent(Intent::TeachStation(0), NOW).is_empty());
     assert!(model.error.as_deref().unwrap_or("").contains("UR robot"));
-    assert!(model.on_intent(Intent::LoadStations).is_empty());
+    assert!(model.on_intent(Intent::LoadStations, NOW).is_empty());
 }
 
 #[test]
 fn unknown_scenario_is_refused_with_its_name() {
     let mut model = Model::new();
     let worker = Worker::spawn(|| {});
-    model.on_intent(Intent::ChooseCell(CellChoice::Virtual {
-        scenario: "no-such-scenario".into(),
-        seed: 1,
-        speed_factor: None,
-    }));
+    model.on_intent(
+        Intent::ChooseCell(CellChoice::Virtual {
+            scenario: "no-such-scenario".into(),
+            seed: 1,
+            speed_factor: None,
+        }),
+        NOW,
+    );
     act(&mut model, &worker, Intent::Connect, Duration::from_secs(5));
     assert!(model.cell.is_none());
     assert!(
@@ -548,18 +562,24 @@ fn failed_run_shows_the_procedure_message() {
     let message = "no cut on the X beam during \"circle\": check the tool";
     // The run's trace comes first and carries the same error, then what the job keeps of
     // the run, then the failure.
-    model.on_event(Event::Trace(trace_with_error(message)));
-    let effects = model.on_event(Event::Record(Box::new(tcfcal::workflow::RunRecord {
-        ids: model.identifiers.clone(),
-        outcome: tcfcal::workflow::record::RunOutcome::Failed {
-            kind: tcfcal::workflow::record::RunKind::Calibration(CalibrationKind::Full),
-            error: message.into(),
+    model.on_event(Event::Trace(trace_with_error(message)), NOW);
+    let effects = model.on_event(
+        Event::Record(Box::new(tcfcal::workflow::RunRecord {
+            ids: model.identifiers.clone(),
+            outcome: tcfcal::workflow::record::RunOutcome::Failed {
+                kind: tcfcal::workflow::record::RunKind::Calibration(CalibrationKind::Full),
+                error: message.into(),
+            },
+        })),
+        NOW,
+    );
+    let failed = model.on_event(
+        Event::Failed {
+            kind: RunKind::Calibration(CalibrationKind::Full),
+            message: message.into(),
         },
-    })));
-    let failed = model.on_event(Event::Failed {
-        kind: RunKind::Calibration(CalibrationKind::Full),
-        message: message.into(),
-    });
+        NOW,
+    );
     assert!(failed.is_empty(), "{failed:?}");
     // It is recorded with why, with its trace.
     let [Effect::Record(record)] = effects.as_slice() else {
@@ -584,20 +604,29 @@ fn failed_run_shows_the_procedure_message() {
 #[test]
 fn refusals_and_stopped_runs_are_not_recorded() {
     let mut model = Model::new();
-    let effects = model.on_event(Event::Failed {
-        kind: RunKind::Commissioning,
-        message: "no cell is connected; connect first (screen 1)".into(),
-    });
+    let effects = model.on_event(
+        Event::Failed {
+            kind: RunKind::Commissioning,
+            message: "no cell is connected; connect first (screen 1)".into(),
+        },
+        NOW,
+    );
     assert!(effects.is_empty(), "{effects:?}");
     model.run = RunState::Running {
         kind: RunKind::Calibration(CalibrationKind::Check),
         stop_requested: true,
     };
-    model.on_event(Event::Trace(trace_with_error("stopped by the operator")));
-    let effects = model.on_event(Event::Failed {
-        kind: RunKind::Calibration(CalibrationKind::Check),
-        message: "stopped by the operator".into(),
-    });
+    model.on_event(
+        Event::Trace(trace_with_error("stopped by the operator")),
+        NOW,
+    );
+    let effects = model.on_event(
+        Event::Failed {
+            kind: RunKind::Calibration(CalibrationKind::Check),
+            message: "stopped by the operator".into(),
+        },
+        NOW,
+    );
     assert!(effects.is_empty(), "{effects:?}");
 }
 
@@ -608,7 +637,7 @@ fn lost_link_ends_the_run_and_forgets_the_cell() {
         kind: RunKind::Commissioning,
         stop_requested: false,
     };
-    model.on_event(Event::LinkLost("cable pulled".into()));
+    model.on_event(Event::LinkLost("cable pulled".into()), NOW);
     assert!(!model.is_running());
     assert!(model.cell.is_none());
     assert!(model.error.as_deref().unwrap_or("").contains("lost"));
@@ -619,7 +648,7 @@ fn lost_link_ends_the_run_and_forgets_the_cell() {
 fn the_job_on_the_virtual_cell_through_the_model() {
     let mut model = Model::new();
     let worker = Worker::spawn(|| {});
-    model.on_intent(Intent::ChooseCell(fast_cell()));
+    model.on_intent(Intent::ChooseCell(fast_cell()), NOW);
     act(
         &mut model,
         &worker,
@@ -658,7 +687,7 @@ fn the_job_on_the_virtual_cell_through_the_model() {
         tilt_azimuth_deg: 30.0,
         length_change_mm: -1.0,
     };
-    model.on_intent(Intent::SetToolFault(Some(fault)));
+    model.on_intent(Intent::SetToolFault(Some(fault)), NOW);
     act(
         &mut model,
         &worker,
@@ -670,7 +699,7 @@ fn the_job_on_the_virtual_cell_through_the_model() {
     assert!(error.position_mm < 0.1, "{error:?}");
     assert!(error.axis_deg < 0.2, "{error:?}");
 
-    model.on_intent(Intent::AcceptResult);
+    model.on_intent(Intent::AcceptResult, NOW);
     assert_eq!(model.accepted_tcf, Some(last.result.flange_from_tool));
     // The report prints this calibration's own trace.
     let printed = model.report_trace().expect("the calibration's trace");
@@ -680,9 +709,9 @@ fn the_job_on_the_virtual_cell_through_the_model() {
     );
 
     // Issue 13: a check that fails shows its error alone, not under the previous green result.
-    let effects = model.on_intent(Intent::SetDirtyLens([true, false]));
+    let effects = model.on_intent(Intent::SetDirtyLens([true, false]), NOW);
     carry_out(&mut model, &worker, effects);
-    let effects = model.on_intent(Intent::StartCalibration);
+    let effects = model.on_intent(Intent::StartCalibration, NOW);
     assert!(model.last.is_none(), "the old result is still shown");
     carry_out(&mut model, &worker, effects);
     settle(&mut model, &worker, Duration::from_secs(60));
@@ -705,20 +734,20 @@ fn the_job_on_the_virtual_cell_through_the_model() {
 fn pulling_the_cable_mid_run_stops_it_and_says_so() {
     let mut model = Model::new();
     let worker = Worker::spawn(|| {});
-    model.on_intent(Intent::ChooseCell(paced_cell()));
+    model.on_intent(Intent::ChooseCell(paced_cell()), NOW);
     act(
         &mut model,
         &worker,
         Intent::Connect,
         Duration::from_secs(10),
     );
-    let effects = model.on_intent(Intent::StartCommissioning);
+    let effects = model.on_intent(Intent::StartCommissioning, NOW);
     carry_out(&mut model, &worker, effects);
     // Wait for the first samples, then pull the cable.
     let start = Instant::now();
     while model.live.samples.is_empty() && start.elapsed() < Duration::from_secs(10) {
         if let Some(event) = worker.wait(Duration::from_millis(20)) {
-            model.on_event(event);
+            model.on_event(event, NOW);
         }
     }
     worker.cut_link();
@@ -732,19 +761,19 @@ fn pulling_the_cable_mid_run_stops_it_and_says_so() {
 fn stop_mid_run_is_reported_as_the_operators() {
     let mut model = Model::new();
     let worker = Worker::spawn(|| {});
-    model.on_intent(Intent::ChooseCell(paced_cell()));
+    model.on_intent(Intent::ChooseCell(paced_cell()), NOW);
     act(
         &mut model,
         &worker,
         Intent::Connect,
         Duration::from_secs(10),
     );
-    let effects = model.on_intent(Intent::StartCommissioning);
+    let effects = model.on_intent(Intent::StartCommissioning, NOW);
     carry_out(&mut model, &worker, effects);
     let start = Instant::now();
     while model.live.samples.is_empty() && start.elapsed() < Duration::from_secs(10) {
         if let Some(event) = worker.wait(Duration::from_millis(20)) {
-            model.on_event(event);
+            model.on_event(event, NOW);
         }
     }
     act(&mut model, &worker, Intent::Stop, Duration::from_secs(20));
@@ -769,10 +798,13 @@ fn actions_on_a_result_are_refused_before_there_is_one() {
         Intent::SaveLastTrace,
     ] {
         model.error = None;
-        assert!(model.on_intent(intent.clone()).is_empty(), "{intent:?}");
+        assert!(
+            model.on_intent(intent.clone(), NOW).is_empty(),
+            "{intent:?}"
+        );
         assert!(model.error.is_some(), "{intent:?} says why");
     }
-    model.on_intent(Intent::DismissError);
+    model.on_intent(Intent::DismissError, NOW);
     assert!(model.error.is_none());
 }
 
@@ -781,7 +813,7 @@ fn the_report_is_offered_even_before_there_is_a_result() {
     // An incomplete session gives a report that says what is missing.
     let mut model = Model::new();
     assert_eq!(
-        model.on_intent(Intent::MakeReport),
+        model.on_intent(Intent::MakeReport, NOW),
         vec![Effect::ReportDialog]
     );
     assert!(model.error.is_none());
@@ -792,11 +824,11 @@ fn settings_change_the_model_without_effects() {
     let mut model = Model::new();
     assert!(
         model
-            .on_intent(Intent::SetCalibrationKind(CalibrationKind::Check))
+            .on_intent(Intent::SetCalibrationKind(CalibrationKind::Check), NOW)
             .is_empty()
     );
     assert_eq!(model.calibration_kind, CalibrationKind::Check);
-    assert!(model.on_intent(Intent::SetTraining(true)).is_empty());
+    assert!(model.on_intent(Intent::SetTraining(true), NOW).is_empty());
     assert!(model.training);
     let fault = ToolFault {
         tilt_deg: 3.0,
@@ -804,7 +836,7 @@ fn settings_change_the_model_without_effects() {
     };
     assert!(
         model
-            .on_intent(Intent::SetToolFault(Some(fault)))
+            .on_intent(Intent::SetToolFault(Some(fault)), NOW)
             .is_empty()
     );
     assert_eq!(model.faults.tool, Some(fault));
@@ -812,7 +844,7 @@ fn settings_change_the_model_without_effects() {
     // Receiver faults go to the cell at once.
     assert!(matches!(
         model
-            .on_intent(Intent::SetDirtyLens([true, false]))
+            .on_intent(Intent::SetDirtyLens([true, false]), NOW)
             .as_slice(),
         [Effect::Worker(Command::SetFaults(_))]
     ));
@@ -822,15 +854,15 @@ fn settings_change_the_model_without_effects() {
 fn dialogs_are_effects_for_the_shell() {
     let mut model = Model::new();
     assert_eq!(
-        model.on_intent(Intent::SaveSession),
+        model.on_intent(Intent::SaveSession, NOW),
         vec![Effect::SaveSessionDialog]
     );
     assert_eq!(
-        model.on_intent(Intent::OpenSession),
+        model.on_intent(Intent::OpenSession, NOW),
         vec![Effect::OpenSessionDialog]
     );
     assert_eq!(
-        model.on_intent(Intent::OpenTrace),
+        model.on_intent(Intent::OpenTrace, NOW),
         vec![Effect::OpenTraceDialog]
     );
 }
@@ -842,16 +874,16 @@ fn a_second_run_is_refused_while_one_runs() {
         kind: RunKind::Commissioning,
         stop_requested: false,
     };
-    assert!(model.on_intent(Intent::StartCommissioning).is_empty());
-    assert!(model.on_intent(Intent::Connect).is_empty());
+    assert!(model.on_intent(Intent::StartCommissioning, NOW).is_empty());
+    assert!(model.on_intent(Intent::Connect, NOW).is_empty());
     assert!(
         model
-            .on_intent(Intent::ChooseCell(CellChoice::default()))
+            .on_intent(Intent::ChooseCell(CellChoice::default()), NOW)
             .is_empty()
     );
     assert!(model.error.as_deref().unwrap_or("").contains("run"));
     // Stop still works.
-    assert_eq!(model.on_intent(Intent::Stop), vec![Effect::RaiseStop]);
+    assert_eq!(model.on_intent(Intent::Stop, NOW), vec![Effect::RaiseStop]);
     assert_eq!(
         model.run,
         RunState::Running {
@@ -865,14 +897,14 @@ fn a_second_run_is_refused_while_one_runs() {
 fn a_knocked_sensor_shows_in_the_beam_angle() {
     let mut model = Model::new();
     let worker = Worker::spawn(|| {});
-    model.on_intent(Intent::ChooseCell(fast_cell()));
+    model.on_intent(Intent::ChooseCell(fast_cell()), NOW);
     act(
         &mut model,
         &worker,
         Intent::Connect,
         Duration::from_secs(10),
     );
-    let effects = model.on_intent(Intent::SetBeamTurn(1.5));
+    let effects = model.on_intent(Intent::SetBeamTurn(1.5), NOW);
     carry_out(&mut model, &worker, effects);
     act(
         &mut model,
@@ -896,14 +928,14 @@ fn a_knocked_sensor_shows_in_the_beam_angle() {
 fn a_jog_step_moves_the_flange_by_the_step() {
     let mut model = Model::new();
     let worker = Worker::spawn(|| {});
-    model.on_intent(Intent::ChooseCell(fast_cell()));
+    model.on_intent(Intent::ChooseCell(fast_cell()), NOW);
     act(
         &mut model,
         &worker,
         Intent::Connect,
         Duration::from_secs(10),
     );
-    model.on_intent(Intent::SetJogStep(5.0));
+    model.on_intent(Intent::SetJogStep(5.0), NOW);
     act(
         &mut model,
         &worker,
@@ -946,7 +978,7 @@ fn renaming_the_tool_marks_the_session_unsaved_and_missing_names_are_listed() {
     };
     assert!(
         model
-            .on_intent(Intent::SetIdentifiers(ids.clone()))
+            .on_intent(Intent::SetIdentifiers(ids.clone()), NOW)
             .is_empty()
     );
     assert!(model.unsaved);
@@ -954,7 +986,7 @@ fn renaming_the_tool_marks_the_session_unsaved_and_missing_names_are_listed() {
     assert_eq!(model.identifiers.missing(), vec!["sensor name"]);
     // The same names again change nothing.
     model.unsaved = false;
-    model.on_intent(Intent::SetIdentifiers(ids));
+    model.on_intent(Intent::SetIdentifiers(ids), NOW);
     assert!(!model.unsaved);
 }
 
@@ -972,7 +1004,7 @@ fn wait_for_jog(model: &mut Model, worker: &Worker) {
     while start.elapsed() < crate::hang_guard(Duration::from_secs(60)) {
         if let Some(event) = worker.wait(Duration::from_millis(50)) {
             let jogged = matches!(event, Event::Jogged { .. });
-            model.on_event(event);
+            model.on_event(event, NOW);
             if jogged {
                 assert!(model.error.is_none(), "{:?}", model.error);
                 return;
@@ -987,7 +1019,7 @@ fn flange_now(model: &Model) -> nalgebra::Vector3<f64> {
 }
 
 fn turn_pin(model: &mut Model, worker: &Worker, attitude: PinAttitude) {
-    let effects = model.on_intent(Intent::TurnPin(attitude));
+    let effects = model.on_intent(Intent::TurnPin(attitude), NOW);
     assert!(!effects.is_empty(), "{:?}", model.error);
     carry_out(model, worker, effects);
     wait_for_jog(model, worker);
@@ -1003,11 +1035,14 @@ fn jog_to(model: &mut Model, worker: &Worker, flange: nalgebra::Vector3<f64>) {
 fn connected_nominal(seed: u64) -> (Model, Worker, tcfcal::sim::GroundTruth) {
     let mut model = Model::new();
     let worker = Worker::spawn(|| {});
-    model.on_intent(Intent::ChooseCell(CellChoice::Virtual {
-        scenario: "ur10e-nominal".into(),
-        seed,
-        speed_factor: None,
-    }));
+    model.on_intent(
+        Intent::ChooseCell(CellChoice::Virtual {
+            scenario: "ur10e-nominal".into(),
+            seed,
+            speed_factor: None,
+        }),
+        NOW,
+    );
     act(
         &mut model,
         &worker,
@@ -1033,7 +1068,7 @@ fn jog_poses(model: &mut Model, worker: &Worker) -> Vec<Isometry3<f64>> {
                 poses.push(status.base_from_flange);
             }
             let jogged = matches!(event, Event::Jogged { .. });
-            model.on_event(event);
+            model.on_event(event, NOW);
             if jogged {
                 return poses;
             }
@@ -1175,7 +1210,7 @@ fn an_automatic_sweep_that_would_hit_a_smaller_housing_ends_before_the_move() {
 fn a_pin_turn_that_would_hit_the_housing_is_refused_with_the_lift_that_clears_it() {
     let (mut model, worker, truth) = connected_nominal(4);
     let pin = model.cell.as_ref().expect("connected").pin;
-    let effects = model.on_intent(Intent::StartManualCapture);
+    let effects = model.on_intent(Intent::StartManualCapture, NOW);
     carry_out(&mut model, &worker, effects);
     jog_by(&mut model, &worker, [0.0, 0.0, 0.0]);
     // The pin vertical over A, high, then down until its tip is 60 mm under the beams, in
@@ -1203,7 +1238,7 @@ fn a_pin_turn_that_would_hit_the_housing_is_refused_with_the_lift_that_clears_it
     assert!((shown.marked.z + 60.0).abs() < 1.0, "{:?}", shown.marked);
 
     // Turned toward +x here, the pin's tip would swing up through the X receiver's head.
-    let effects = model.on_intent(Intent::TurnPin(PinAttitude::AlongX));
+    let effects = model.on_intent(Intent::TurnPin(PinAttitude::AlongX), NOW);
     assert!(effects.is_empty(), "the turn was sent: {effects:?}");
     assert!(!model.is_running());
     let why = model.error.clone().expect("a refusal");
@@ -1243,7 +1278,7 @@ fn a_pin_turn_that_would_hit_the_housing_is_refused_with_the_lift_that_clears_it
     // Lifted by what the message says, the same turn clears the housing all the way.
     jog_by(&mut model, &worker, [0.0, 0.0, lift]);
     model.error = None;
-    let effects = model.on_intent(Intent::TurnPin(PinAttitude::AlongX));
+    let effects = model.on_intent(Intent::TurnPin(PinAttitude::AlongX), NOW);
     assert!(!effects.is_empty(), "{:?}", model.error);
     carry_out(&mut model, &worker, effects);
     let swept = jog_poses(&mut model, &worker);
@@ -1255,7 +1290,7 @@ fn a_pin_turn_that_would_hit_the_housing_is_refused_with_the_lift_that_clears_it
 
     // Left horizontal, the pin keeps the automatic sweep from starting, and says so.
     jog_by(&mut model, &worker, [0.0, 0.0, 40.0]);
-    let effects = model.on_intent(Intent::StartCommissioning);
+    let effects = model.on_intent(Intent::StartCommissioning, NOW);
     assert!(effects.is_empty(), "{effects:?}");
     let why = model.error.clone().expect("a refusal");
     assert!(
@@ -1264,7 +1299,7 @@ fn a_pin_turn_that_would_hit_the_housing_is_refused_with_the_lift_that_clears_it
     );
     model.error = None;
     turn_pin(&mut model, &worker, PinAttitude::Vertical);
-    let effects = model.on_intent(Intent::StartCommissioning);
+    let effects = model.on_intent(Intent::StartCommissioning, NOW);
     assert!(!effects.is_empty(), "{:?}", model.error);
     carry_out(&mut model, &worker, effects);
     worker.raise_stop();
@@ -1276,12 +1311,12 @@ fn manual_commissioning_gives_the_frame_of_the_automatic_sweep() {
     let (mut model, worker, truth) = connected_nominal(4);
     let scenario = tcfcal::sim::Scenario::load("ur10e-nominal").expect("scenario");
     let pin_length = scenario.pin.length_mm;
-    let effects = model.on_intent(Intent::StartManualCapture);
+    let effects = model.on_intent(Intent::StartManualCapture, NOW);
     assert_eq!(effects, vec![Effect::Worker(Command::MountPin)]);
     carry_out(&mut model, &worker, effects);
     model.error = None;
     jog_by(&mut model, &worker, [0.0, 0.0, 0.0]);
-    model.on_intent(Intent::ClearJogEdges);
+    model.on_intent(Intent::ClearJogEdges, NOW);
 
     const AROUND_MM: f64 = 5.0;
     for point in 0..4 {
@@ -1311,13 +1346,16 @@ fn manual_commissioning_gives_the_frame_of_the_automatic_sweep() {
         let start_above = start + nalgebra::Vector3::z() * 33.0;
         jog_to(&mut model, &worker, start_above);
         jog_to(&mut model, &worker, start);
-        model.on_intent(Intent::SelectManualPass {
-            point: tcfcal::geometry::JogPoint::ALL[point],
-            pass: ManualPass::Lateral,
-        });
+        model.on_intent(
+            Intent::SelectManualPass {
+                point: tcfcal::geometry::JogPoint::ALL[point],
+                pass: ManualPass::Lateral,
+            },
+            NOW,
+        );
         jog_by(&mut model, &worker, (across * 2.0 * AROUND_MM).into());
         jog_by(&mut model, &worker, (-across * 2.0 * AROUND_MM).into());
-        assert!(model.on_intent(Intent::CaptureManualPass).is_empty());
+        assert!(model.on_intent(Intent::CaptureManualPass, NOW).is_empty());
         assert!(model.error.is_none(), "{:?}", model.error);
         assert_eq!(model.manual.pass, ManualPass::Vertical);
         // Vertical pass: up, turn the pin horizontal across the beam, its middle over the
@@ -1334,7 +1372,7 @@ fn manual_commissioning_gives_the_frame_of_the_automatic_sweep() {
         jog_to(&mut model, &worker, above);
         jog_by(&mut model, &worker, [0.0, 0.0, -2.0 * AROUND_MM]);
         jog_by(&mut model, &worker, [0.0, 0.0, 2.0 * AROUND_MM]);
-        let effects = model.on_intent(Intent::CaptureManualPass);
+        let effects = model.on_intent(Intent::CaptureManualPass, NOW);
         assert!(model.error.is_none(), "{:?}", model.error);
         if point == 3 {
             // The commissioning by hand is recorded like the automatic sweep's (issue 21).
@@ -1404,7 +1442,7 @@ fn manual_commissioning_gives_the_frame_of_the_automatic_sweep() {
 
     // Redo forgets one point's passes only.
     use tcfcal::geometry::JogPoint;
-    model.on_intent(Intent::RedoManualPoint(JogPoint::C));
+    model.on_intent(Intent::RedoManualPoint(JogPoint::C), NOW);
     assert!(model.manual.point(JogPoint::C).is_none());
     assert!(model.manual.point(JogPoint::B).is_some());
     assert_eq!(
@@ -1412,7 +1450,7 @@ fn manual_commissioning_gives_the_frame_of_the_automatic_sweep() {
         (JogPoint::C, ManualPass::Lateral)
     );
     // Capturing with no pass through the beam says what to do.
-    assert!(model.on_intent(Intent::CaptureManualPass).is_empty());
+    assert!(model.on_intent(Intent::CaptureManualPass, NOW).is_empty());
     assert!(
         model
             .error
@@ -1426,7 +1464,7 @@ fn manual_commissioning_gives_the_frame_of_the_automatic_sweep() {
 fn the_oblique_correction_switch_reaches_the_plan() {
     let mut model = Model::new();
     let worker = Worker::spawn(|| {});
-    model.on_intent(Intent::ChooseCell(fast_cell()));
+    model.on_intent(Intent::ChooseCell(fast_cell()), NOW);
     act(
         &mut model,
         &worker,
@@ -1442,7 +1480,7 @@ fn the_oblique_correction_switch_reaches_the_plan() {
     let on = model.plan(CalibrationKind::Reference).expect("plan");
     assert!(on.settings.oblique_correction);
     assert_eq!(on.analysis_frame(), on.frame);
-    model.on_intent(Intent::SetObliqueCorrection(false));
+    model.on_intent(Intent::SetObliqueCorrection(false), NOW);
     assert!(model.unsaved);
     let off = model.plan(CalibrationKind::Reference).expect("plan");
     assert!(!off.settings.oblique_correction);
@@ -1495,7 +1533,7 @@ fn the_history_screen_loads_and_opens_traces_through_effects() {
     use tcfcal::history::TraceState;
     let mut model = Model::new();
     assert_eq!(
-        model.on_intent(Intent::Navigate(Screen::History)),
+        model.on_intent(Intent::Navigate(Screen::History), NOW),
         vec![Effect::LoadHistory]
     );
     let present = PathBuf::from("/data/traces/a.json");
@@ -1518,17 +1556,17 @@ fn the_history_screen_loads_and_opens_traces_through_effects() {
         .map(|(i, _)| *i)
         .collect();
     assert_eq!(of_nozzle, vec![1, 2]);
-    model.on_intent(Intent::PickHistoryTool("torch".into()));
+    model.on_intent(Intent::PickHistoryTool("torch".into()), NOW);
     assert_eq!(model.history.rows_of_tool().len(), 1);
 
     // A missing trace or none is a message; nothing is opened and the screen stays.
-    assert!(model.on_intent(Intent::OpenHistoryTrace(1)).is_empty());
+    assert!(model.on_intent(Intent::OpenHistoryTrace(1), NOW).is_empty());
     assert!(model.error.as_deref().unwrap_or("").contains("missing"));
-    assert!(model.on_intent(Intent::OpenHistoryTrace(2)).is_empty());
-    assert!(model.on_intent(Intent::OpenHistoryTrace(9)).is_empty());
+    assert!(model.on_intent(Intent::OpenHistoryTrace(2), NOW).is_empty());
+    assert!(model.on_intent(Intent::OpenHistoryTrace(9), NOW).is_empty());
     assert_eq!(model.screen, Screen::History);
     assert_eq!(
-        model.on_intent(Intent::OpenHistoryTrace(0)),
+        model.on_intent(Intent::OpenHistoryTrace(0), NOW),
         vec![Effect::OpenTraceFile(present)]
     );
     assert_eq!(model.screen, Screen::Troubleshoot);
@@ -1550,11 +1588,14 @@ fn a_connected_idle_robot_wakes_the_window_at_a_modest_rate_and_a_beam_change_sh
     // The app's own default cell at real time: its reported pose jitters by 0.015 mm, which
     // must not count as a change. (The 10 kHz `ideal` cell at 20x is 200,000 samples a
     // second to simulate: on a busy machine the idle worker fell seconds behind.)
-    model.on_intent(Intent::ChooseCell(CellChoice::Virtual {
-        scenario: "ur10e-nominal".into(),
-        seed: 3,
-        speed_factor: Some(1.0),
-    }));
+    model.on_intent(
+        Intent::ChooseCell(CellChoice::Virtual {
+            scenario: "ur10e-nominal".into(),
+            seed: 3,
+            speed_factor: Some(1.0),
+        }),
+        NOW,
+    );
     act(
         &mut model,
         &worker,
@@ -1567,7 +1608,7 @@ fn a_connected_idle_robot_wakes_the_window_at_a_modest_rate_and_a_beam_change_sh
         let start = Instant::now();
         while start.elapsed().as_secs_f64() < for_s {
             for event in worker.drain() {
-                model.on_event(event);
+                model.on_event(event, NOW);
             }
             std::thread::sleep(Duration::from_millis(20));
         }
@@ -1599,7 +1640,7 @@ fn a_connected_idle_robot_wakes_the_window_at_a_modest_rate_and_a_beam_change_sh
             model.beams
         );
         for event in worker.drain() {
-            model.on_event(event);
+            model.on_event(event, NOW);
         }
         std::thread::sleep(Duration::from_millis(10));
     }
@@ -1609,31 +1650,18 @@ fn a_connected_idle_robot_wakes_the_window_at_a_modest_rate_and_a_beam_change_sh
 fn every_log_line_carries_the_time_of_day() {
     // Issue 13: the log had no times, so a troubleshooter could not match it with the robot's
     // own log or the history.
-    let seconds_of_day = || {
-        std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .expect("clock after 1970")
-            .as_secs()
-            % 86_400
-    };
-    let before = seconds_of_day();
+    // Issue 20: the time is the one the intent or event came with (the model reads no
+    // clock), here 2026-01-01 01:02:03 UTC and a second later.
+    let at = 1_767_229_323;
     let mut model = Model::new();
-    model.on_intent(Intent::StartCommissioning);
-    let after = seconds_of_day();
-    let line = model.log.last().expect("the refusal is logged");
-    let stamp: Vec<u64> = line
-        .get(..8)
-        .expect("a time first")
-        .split(':')
-        .map(|p| p.parse().expect("hh:mm:ss"))
-        .collect();
-    let at = stamp[0] * 3600 + stamp[1] * 60 + stamp[2];
-    // Across midnight `after` is smaller than `before`.
+    let _ = model.on_intent(Intent::StartCommissioning, at);
+    let _ = model.on_event(Event::Log("from the worker".into()), at + 1);
     assert!(
-        (before <= at && at <= after) || (after < before && (at >= before || at <= after)),
-        "{line} not between {before} and {after} s of the day"
+        model.log[0].starts_with("01:02:03 UTC  refused: "),
+        "{:?}",
+        model.log
     );
-    assert!(line[8..].starts_with(" UTC  "), "{line}");
+    assert_eq!(model.log[1], "01:02:04 UTC  from the worker");
 }
 
 #[test]
@@ -1644,7 +1672,7 @@ fn the_preview_is_the_path_the_robot_then_takes_for_a_tilted_and_an_offset_tcf()
     // plot draws.
     let mut model = Model::new();
     let worker = Worker::spawn(|| {});
-    model.on_intent(Intent::ChooseCell(fast_cell()));
+    model.on_intent(Intent::ChooseCell(fast_cell()), NOW);
     act(
         &mut model,
         &worker,
@@ -1729,12 +1757,15 @@ fn the_preview_is_the_path_the_robot_then_takes_for_a_tilted_and_an_offset_tcf()
 fn commissioned_with_reference(choice: CellChoice) -> (Model, Worker) {
     let mut model = Model::new();
     let worker = Worker::spawn(|| {});
-    model.on_intent(Intent::SetIdentifiers(Identifiers {
-        cell: "line 3".into(),
-        sensor: "S-17".into(),
-        tool: "nozzle G2".into(),
-    }));
-    model.on_intent(Intent::ChooseCell(choice));
+    model.on_intent(
+        Intent::SetIdentifiers(Identifiers {
+            cell: "line 3".into(),
+            sensor: "S-17".into(),
+            tool: "nozzle G2".into(),
+        }),
+        NOW,
+    );
+    model.on_intent(Intent::ChooseCell(choice), NOW);
     act(
         &mut model,
         &worker,
@@ -1769,13 +1800,13 @@ fn a_renamed_tool_asks_whether_to_keep_or_drop_its_reference() {
     assert!(!model.screen_measured_elsewhere(Screen::Reference));
     let mut renamed = model.identifiers.clone();
     renamed.tool = "nozzle G3".into();
-    model.on_intent(Intent::SetIdentifiers(renamed));
+    model.on_intent(Intent::SetIdentifiers(renamed), NOW);
     assert!(model.screen_measured_elsewhere(Screen::Reference));
     assert!(!model.screen_measured_elsewhere(Screen::Commissioning));
 
     // Start asks first; nothing is sent.
     let mut dropping = model.clone();
-    assert!(dropping.on_intent(Intent::StartCalibration).is_empty());
+    assert!(dropping.on_intent(Intent::StartCalibration, NOW).is_empty());
     assert!(!dropping.is_running());
     let asked = dropping.measured_elsewhere.clone().expect("asked");
     assert!(
@@ -1792,12 +1823,12 @@ fn a_renamed_tool_asks_whether_to_keep_or_drop_its_reference() {
     );
     assert!(
         dropping
-            .on_intent(Intent::AnswerMeasuredElsewhere(KeepOrDrop::Drop))
+            .on_intent(Intent::AnswerMeasuredElsewhere(KeepOrDrop::Drop), NOW)
             .is_empty()
     );
     assert!(dropping.reference.is_none());
     assert!(dropping.commissioned.is_some(), "the sensor frame stays");
-    assert!(dropping.on_intent(Intent::StartCalibration).is_empty());
+    assert!(dropping.on_intent(Intent::StartCalibration, NOW).is_empty());
     assert!(dropping.measured_elsewhere.is_none());
     assert!(
         dropping
@@ -1810,15 +1841,15 @@ fn a_renamed_tool_asks_whether_to_keep_or_drop_its_reference() {
     );
 
     // Cancel changes nothing; Keep rebinds and starts the calibration asked for.
-    assert!(model.on_intent(Intent::StartCalibration).is_empty());
+    assert!(model.on_intent(Intent::StartCalibration, NOW).is_empty());
     assert!(
         model
-            .on_intent(Intent::AnswerMeasuredElsewhere(KeepOrDrop::Cancel))
+            .on_intent(Intent::AnswerMeasuredElsewhere(KeepOrDrop::Cancel), NOW)
             .is_empty()
     );
     assert!(model.reference.is_some() && model.measured_elsewhere.is_none());
-    assert!(model.on_intent(Intent::StartCalibration).is_empty());
-    let effects = model.on_intent(Intent::AnswerMeasuredElsewhere(KeepOrDrop::Keep));
+    assert!(model.on_intent(Intent::StartCalibration, NOW).is_empty());
+    let effects = model.on_intent(Intent::AnswerMeasuredElsewhere(KeepOrDrop::Keep), NOW);
     assert!(
         matches!(
             effects.as_slice(),
@@ -1843,11 +1874,14 @@ fn a_renamed_tool_asks_whether_to_keep_or_drop_its_reference() {
 fn connecting_to_another_cell_asks_about_the_sensor_frame() {
     let (mut model, worker) = commissioned_with_reference(fast_cell());
     assert!(model.settings_awaiting_connect().is_empty());
-    model.on_intent(Intent::ChooseCell(CellChoice::Virtual {
-        scenario: "ideal".into(),
-        seed: 4,
-        speed_factor: Some(8.0),
-    }));
+    model.on_intent(
+        Intent::ChooseCell(CellChoice::Virtual {
+            scenario: "ideal".into(),
+            seed: 4,
+            speed_factor: Some(8.0),
+        }),
+        NOW,
+    );
     assert_eq!(model.settings_awaiting_connect(), ["seed", "speed"]);
     // Until then, what is measured is still for the connected cell.
     assert!(!model.screen_measured_elsewhere(Screen::Commissioning));
@@ -1869,7 +1903,7 @@ fn connecting_to_another_cell_asks_about_the_sensor_frame() {
     );
     assert!(asked.then.is_none());
     assert!(model.screen_measured_elsewhere(Screen::Commissioning));
-    model.on_intent(Intent::AnswerMeasuredElsewhere(KeepOrDrop::Drop));
+    model.on_intent(Intent::AnswerMeasuredElsewhere(KeepOrDrop::Drop), NOW);
     assert!(model.commissioned.is_none());
     assert!(model.reference.is_none());
     assert_eq!(
@@ -1885,7 +1919,7 @@ fn a_session_keeps_what_its_frame_and_reference_were_measured_for() {
     let (mut model, _worker) = commissioned_with_reference(fast_cell());
     let mut renamed = model.identifiers.clone();
     renamed.sensor = "S-18".into();
-    model.on_intent(Intent::SetIdentifiers(renamed));
+    model.on_intent(Intent::SetIdentifiers(renamed), NOW);
     let file = model.session_file();
     let mut opened = Model::new();
     opened.apply_session(&file, "s.json").expect("opens");
@@ -1919,7 +1953,7 @@ fn a_session_keeps_what_its_frame_and_reference_were_measured_for() {
 #[test]
 fn a_sensor_knocked_after_commissioning_is_named_as_the_likely_cause() {
     let (mut model, worker) = commissioned_with_reference(fast_cell());
-    let effects = model.on_intent(Intent::SetBeamTurn(3.0));
+    let effects = model.on_intent(Intent::SetBeamTurn(3.0), NOW);
     carry_out(&mut model, &worker, effects);
     act(
         &mut model,

@@ -100,14 +100,14 @@ const PURE: &[&str] = &[
     "crates/core/src/geometry",
     "crates/core/src/signal",
     "crates/core/src/procedure",
-    // The app's model; its worker (worker.rs) owns the link, the threads and the clocks.
-    "crates/app/src/lib.rs",
-    "crates/app/src/intents.rs",
-    "crates/app/src/outcomes.rs",
-    "crates/app/src/sensor_view.rs",
-    "crates/app/src/session.rs",
-    "crates/app/src/history.rs",
+    // The app's model: every file of the app crate but those of `NOT_PURE`, so a new part of
+    // the model is checked without being listed.
+    "crates/app/src",
 ];
+
+/// The files below a [`PURE`] folder that may read the clock and touch files: the app's
+/// worker (it owns the link, the threads and the clocks) and its executor (the files).
+const NOT_PURE: &[&str] = &["crates/app/src/worker.rs", "crates/app/src/executor.rs"];
 
 fn manifest(dir: &str) -> toml::Table {
     let path = root().join(dir).join("Cargo.toml");
@@ -615,7 +615,8 @@ fn the_pure_layers_read_no_clock_and_touch_no_file_or_socket() {
             files.push(path.clone());
         }
         assert!(!files.is_empty(), "{path:?} holds code");
-        for file in files {
+        let not_pure: Vec<PathBuf> = NOT_PURE.iter().map(|p| root().join(p)).collect();
+        for file in files.into_iter().filter(|f| !not_pure.contains(f)) {
             let code = code_of(&file);
             for forbidden in [
                 "std::time",
@@ -624,6 +625,9 @@ fn the_pure_layers_read_no_clock_and_touch_no_file_or_socket() {
                 "SystemTime",
                 "Instant",
                 "std::thread",
+                // The history's clock (`tcfcal_history::now_unix_s`): the shell hands the
+                // model the time with each intent and event.
+                "now_unix_s(",
             ] {
                 if code.contains(forbidden) {
                     found.push(format!("{}: {forbidden}", file.display()));

@@ -5,6 +5,7 @@
 //! `bad_input` (exit status, the message, every file byte-identical, nothing left behind);
 //! the rest are tests of their own below.
 
+use crate::NOW;
 use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -422,7 +423,7 @@ fn a_session_with_a_pin_length_in_metres_is_refused_at_connect() {
     };
     assert!(why.starts_with("Pin length:"), "{why}");
     assert!(why.contains("in mm, not m"), "{why}");
-    let effects = model.on_intent(Intent::Connect);
+    let effects = model.on_intent(Intent::Connect, NOW);
     assert!(
         !effects
             .iter()

@@ -19,6 +19,10 @@ mod stop_latch;
 mod ui;
 mod ur;
 
+/// The fixed clock the model's tests hand in with every intent and event (2026-12-22 12:00:00
+/// UTC): the model reads no clock of its own.
+pub const NOW: i64 = 1_797_940_800;
+
 /// Points a run of the binary at a data folder of its own, so no test writes into the real
 /// history or autosave of whoever runs the tests.
 pub fn isolated_data_folder(command: &mut std::process::Command) -> &mut std::process::Command {

@@ -14,9 +14,10 @@ use crate::procedure::CalibrationKind;
 use crate::sim::ToolFault;
 
 impl Model {
-    /// Handles what the user asks for.
+    /// Handles what the user asked for at `at_unix_s` (the shell's clock).
     #[must_use = "the effects are what the shell must carry out"]
-    pub fn on_intent(&mut self, intent: Intent) -> Vec<Effect> {
+    pub fn on_intent(&mut self, intent: Intent, at_unix_s: i64) -> Vec<Effect> {
+        self.at_unix_s = at_unix_s;
         match intent {
             // Screens and the history.
             Intent::Navigate(screen) => self.navigate(screen),

@@ -5,7 +5,8 @@
 //! shell to carry out (send a command to the worker, set the Stop flag, open a dialog). The
 //! worker's [`Event`]s come back through [`Model::on_event`], what the shell did (a file
 //! written, a trace read, the history loaded) as [`ShellEvent`]s through
-//! [`Model::on_shell_event`]. The model knows no egui, no threads and opens no files, so every
+//! [`Model::on_shell_event`]; each comes with the time it happened, read by the shell, so the
+//! model reads no clock. The model knows no egui, no threads and opens no files, so every
 //! transition is a plain test; the worker (`worker`) is the one part here with a thread.
 #![forbid(unsafe_code)]
 
@@ -461,6 +462,9 @@ pub struct Model {
     /// The last file written and where ("session saved to ..."), shown in the top bar.
     pub notice: Option<String>,
     pub log: Vec<String>,
+    /// When the intent or event being taken in happened, Unix seconds: the shell's clock,
+    /// handed in with it (the model reads none); the log's lines carry it.
+    at_unix_s: i64,
     /// Whether something changed since the session was last saved or opened.
     pub unsaved: bool,
     /// The last opened trace's analysis (or the last run's, analysed again), as text.
@@ -522,6 +526,7 @@ impl Model {
             error: None,
             notice: None,
             log: Vec::new(),
+            at_unix_s: 0,
             unsaved: false,
             trace_analysis: None,
             opened_trace: None,
@@ -836,11 +841,17 @@ impl Model {
         }
     }
 
-    /// Adds a line to the log, stamped with the time of day (UTC): the troubleshooter reads
-    /// it against the robot's own log and the history.
+    /// When the intent or event being taken in happened (the time the shell handed in with
+    /// it), Unix seconds.
+    pub fn at_unix_s(&self) -> i64 {
+        self.at_unix_s
+    }
+
+    /// Adds a line to the log, stamped with the time of day (UTC) of the intent or event
+    /// that wrote it: the troubleshooter reads it against the robot's own log and the history.
     fn log_line(&mut self, line: impl Into<String>) {
-        let now = tcfcal_history::time::time_of_day_utc(tcfcal_history::now_unix_s());
-        self.log.push(format!("{now}  {}", line.into()));
+        let at = tcfcal_history::time::time_of_day_utc(self.at_unix_s);
+        self.log.push(format!("{at}  {}", line.into()));
         if self.log.len() > 2000 {
             self.log.drain(..1000);
         }
@@ -933,10 +944,11 @@ impl Model {
         vec![Effect::Worker(command)]
     }
 
-    /// Handles what the worker reports; a finished commissioning or calibration asks to be
-    /// recorded in the history.
+    /// Handles what the worker reports at `at_unix_s` (the shell's clock); a finished
+    /// commissioning or calibration asks to be recorded in the history.
     #[must_use = "the effects are what the shell must carry out"]
-    pub fn on_event(&mut self, event: Event) -> Vec<Effect> {
+    pub fn on_event(&mut self, event: Event, at_unix_s: i64) -> Vec<Effect> {
+        self.at_unix_s = at_unix_s;
         let mut effects = self.record_effects(&event);
         effects.extend(self.take_in(event));
         effects

@@ -101,10 +101,11 @@ pub enum ShellEvent {
 }
 
 impl Model {
-    /// Takes in what the shell did; the answer may ask for more (a history shown is read
-    /// again after a run was recorded).
+    /// Takes in what the shell did at `at_unix_s` (its clock); the answer may ask for more (a
+    /// history shown is read again after a run was recorded).
     #[must_use = "the effects are what the shell must carry out"]
-    pub fn on_shell_event(&mut self, event: ShellEvent) -> Vec<Effect> {
+    pub fn on_shell_event(&mut self, event: ShellEvent, at_unix_s: i64) -> Vec<Effect> {
+        self.at_unix_s = at_unix_s;
         match event {
             ShellEvent::SessionRead {
                 file,

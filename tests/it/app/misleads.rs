@@ -4,6 +4,7 @@
 //! verdicts are judged against the TCF the robot holds. The model with its worker, on the
 //! virtual cell.
 
+use crate::NOW;
 use std::time::Duration;
 
 use nalgebra::Vector3;
@@ -43,7 +44,7 @@ fn act_recording(
     intent: Intent,
     limit: Duration,
 ) -> Vec<Record> {
-    let effects = model.on_intent(intent);
+    let effects = model.on_intent(intent, NOW);
     carry_out(model, worker, effects);
     let limit = crate::hang_guard(limit);
     let start = std::time::Instant::now();
@@ -55,12 +56,12 @@ fn act_recording(
             model.log
         );
         if let Some(event) = worker.wait(Duration::from_millis(50)) {
-            let effects = model.on_event(event);
+            let effects = model.on_event(event, NOW);
             recorded.extend(records(&effects).into_iter().cloned());
         }
     }
     for event in worker.drain() {
-        let effects = model.on_event(event);
+        let effects = model.on_event(event, NOW);
         recorded.extend(records(&effects).into_iter().cloned());
     }
     recorded
@@ -74,7 +75,7 @@ fn a_lateral_pass_with_the_pin_not_vertical_is_refused_with_the_limit_the_method
     // vertical.
     let (mut model, worker, truth) = connected_nominal(6);
     let pin = model.cell.as_ref().expect("connected").pin;
-    let effects = model.on_intent(Intent::StartManualCapture);
+    let effects = model.on_intent(Intent::StartManualCapture, NOW);
     carry_out(&mut model, &worker, effects);
     jog_by(&mut model, &worker, [0.0, 0.0, 0.0]);
     let beam = &truth.x_beam;
@@ -94,10 +95,13 @@ fn a_lateral_pass_with_the_pin_not_vertical_is_refused_with_the_limit_the_method
     assert!(model.error.is_none(), "{:?}", model.error);
     // Down to the beam's height beside it, then across and back.
     jog_to(&mut model, &worker, Vector3::new(flange_x, a.y - 8.0, a.z));
-    model.on_intent(Intent::SelectManualPass {
-        point: JogPoint::A,
-        pass: ManualPass::Lateral,
-    });
+    model.on_intent(
+        Intent::SelectManualPass {
+            point: JogPoint::A,
+            pass: ManualPass::Lateral,
+        },
+        NOW,
+    );
     jog_by(&mut model, &worker, [0.0, 16.0, 0.0]);
     jog_by(&mut model, &worker, [0.0, -16.0, 0.0]);
     let crossed = model
@@ -109,7 +113,7 @@ fn a_lateral_pass_with_the_pin_not_vertical_is_refused_with_the_limit_the_method
         crossed >= 4,
         "the pin did not cross the X beam: {crossed} edges"
     );
-    let effects = model.on_intent(Intent::CaptureManualPass);
+    let effects = model.on_intent(Intent::CaptureManualPass, NOW);
     assert!(effects.is_empty(), "{effects:?}");
     let why = model.error.clone().expect("the pass is refused");
     // The cause, the figures and the limit derived from the method's budget: 0.015 mm at
@@ -127,13 +131,16 @@ fn a_lateral_pass_with_the_pin_not_vertical_is_refused_with_the_limit_the_method
     let start = Vector3::new(a.x, a.y - 5.0, a.z + pin.length_mm - 3.0);
     jog_to(&mut model, &worker, start + Vector3::z() * 30.0);
     jog_to(&mut model, &worker, start);
-    model.on_intent(Intent::SelectManualPass {
-        point: JogPoint::A,
-        pass: ManualPass::Lateral,
-    });
+    model.on_intent(
+        Intent::SelectManualPass {
+            point: JogPoint::A,
+            pass: ManualPass::Lateral,
+        },
+        NOW,
+    );
     jog_by(&mut model, &worker, [0.0, 10.0, 0.0]);
     jog_by(&mut model, &worker, [0.0, -10.0, 0.0]);
-    model.on_intent(Intent::CaptureManualPass);
+    model.on_intent(Intent::CaptureManualPass, NOW);
     assert!(model.error.is_none(), "{:?}", model.error);
     let lateral = model.manual.passes(JogPoint::A)[0].expect("taken");
     let mid = nalgebra::center(&lateral.blocked, &lateral.clear);
@@ -172,7 +179,7 @@ fn a_new_frame_that_differs_asks_keep_or_replace_and_every_commissioning_is_reco
     );
 
     // The Y beam turned by 1.5°: the new frame asks before it replaces the one in use.
-    let effects = model.on_intent(Intent::SetBeamTurn(1.5));
+    let effects = model.on_intent(Intent::SetBeamTurn(1.5), NOW);
     carry_out(&mut model, &worker, effects);
     let rows = act_recording(
         &mut model,
@@ -202,7 +209,7 @@ fn a_new_frame_that_differs_asks_keep_or_replace_and_every_commissioning_is_reco
     );
     assert!(model.reference.is_some(), "dropped before the answer");
     // Nothing starts while the question stands.
-    assert!(model.on_intent(Intent::StartCalibration).is_empty());
+    assert!(model.on_intent(Intent::StartCalibration, NOW).is_empty());
     assert!(
         model
             .error
@@ -213,7 +220,7 @@ fn a_new_frame_that_differs_asks_keep_or_replace_and_every_commissioning_is_reco
 
     // Keep: the frame in use and its reference stay; the new commissioning is recorded as
     // not used.
-    let effects = model.on_intent(Intent::AnswerFrameChange(FrameChoice::KeepInUse));
+    let effects = model.on_intent(Intent::AnswerFrameChange(FrameChoice::KeepInUse), NOW);
     let [row] = records(&effects)[..] else {
         panic!("{effects:?}")
     };
@@ -234,7 +241,7 @@ fn a_new_frame_that_differs_asks_keep_or_replace_and_every_commissioning_is_reco
         Duration::from_secs(60),
     );
     let new = model.frame_change.clone().expect("asks again").new;
-    let effects = model.on_intent(Intent::AnswerFrameChange(FrameChoice::Replace));
+    let effects = model.on_intent(Intent::AnswerFrameChange(FrameChoice::Replace), NOW);
     let [row] = records(&effects)[..] else {
         panic!("{effects:?}")
     };
@@ -256,7 +263,7 @@ fn a_remount_verdict_blocks_the_runs_until_commissioned_again_or_overridden() {
     // sensor was probably knocked or moved", and screen 3 was marked done.
     let mut model = Model::new();
     let worker = Worker::spawn(|| {});
-    model.on_intent(Intent::ChooseCell(nominal_cell()));
+    model.on_intent(Intent::ChooseCell(nominal_cell()), NOW);
     act(
         &mut model,
         &worker,
@@ -264,7 +271,7 @@ fn a_remount_verdict_blocks_the_runs_until_commissioned_again_or_overridden() {
         Duration::from_secs(10),
     );
     // The Y beam turned 6° (88° → 94°): |ε − 90°| beyond the 3° the correction allows.
-    let effects = model.on_intent(Intent::SetBeamTurn(6.0));
+    let effects = model.on_intent(Intent::SetBeamTurn(6.0), NOW);
     carry_out(&mut model, &worker, effects);
     act(
         &mut model,
@@ -285,7 +292,7 @@ fn a_remount_verdict_blocks_the_runs_until_commissioned_again_or_overridden() {
     );
 
     // The reference waits, and says the real cause.
-    assert!(model.on_intent(Intent::StartReference).is_empty());
+    assert!(model.on_intent(Intent::StartReference, NOW).is_empty());
     let why = model.error.clone().expect("refused");
     assert!(why.contains("RE-MOUNT"), "{why}");
     assert!(why.contains("more than 3.0° from square"), "{why}");
@@ -293,7 +300,7 @@ fn a_remount_verdict_blocks_the_runs_until_commissioned_again_or_overridden() {
     assert!(!model.is_running());
 
     // An explicit override lets the runs go, and is recorded with what it overrides.
-    let effects = model.on_intent(Intent::OverrideRemount);
+    let effects = model.on_intent(Intent::OverrideRemount, NOW);
     let [row] = records(&effects)[..] else {
         panic!("{effects:?}")
     };
@@ -327,18 +334,18 @@ fn nothing_replaces_what_a_running_run_belongs_to() {
     // that said "Connect to a cell first".
     let mut model = Model::new();
     let worker = Worker::spawn(|| {});
-    model.on_intent(Intent::ChooseCell(paced_cell()));
+    model.on_intent(Intent::ChooseCell(paced_cell()), NOW);
     act(
         &mut model,
         &worker,
         Intent::Connect,
         Duration::from_secs(10),
     );
-    let effects = model.on_intent(Intent::StartCommissioning);
+    let effects = model.on_intent(Intent::StartCommissioning, NOW);
     carry_out(&mut model, &worker, effects);
     assert!(model.is_running());
 
-    let effects = model.on_intent(Intent::OpenSession);
+    let effects = model.on_intent(Intent::OpenSession, NOW);
     assert!(effects.is_empty(), "a dialog was asked for: {effects:?}");
     let why = model.error.clone().expect("refused");
     assert!(
@@ -347,11 +354,14 @@ fn nothing_replaces_what_a_running_run_belongs_to() {
     );
     // A dialog answered after the run started opens nothing either.
     let other = Model::new().session_file();
-    let effects = model.on_shell_event(ShellEvent::SessionRead {
-        file: Box::new(other),
-        source: "other.tcfcal.json".into(),
-        autosave: false,
-    });
+    let effects = model.on_shell_event(
+        ShellEvent::SessionRead {
+            file: Box::new(other),
+            source: "other.tcfcal.json".into(),
+            autosave: false,
+        },
+        NOW,
+    );
     assert!(effects.is_empty());
     assert!(model.cell.is_some(), "the cell the run moves was forgotten");
     assert!(model.is_running());
@@ -367,15 +377,15 @@ fn nothing_replaces_what_a_running_run_belongs_to() {
     // The names the run is recorded under stay.
     let mut renamed = model.identifiers.clone();
     renamed.tool = "another tool".into();
-    model.on_intent(Intent::SetIdentifiers(renamed));
+    model.on_intent(Intent::SetIdentifiers(renamed), NOW);
     assert_eq!(model.identifiers.tool, "");
 
-    let effects = model.on_intent(Intent::Stop);
+    let effects = model.on_intent(Intent::Stop, NOW);
     carry_out(&mut model, &worker, effects);
     settle(&mut model, &worker, Duration::from_secs(30));
     // Once stopped, a session opens.
     assert_eq!(
-        model.on_intent(Intent::OpenSession),
+        model.on_intent(Intent::OpenSession, NOW),
         vec![Effect::OpenSessionDialog]
     );
 }
@@ -394,7 +404,7 @@ fn verdicts_judge_the_tcf_the_robot_holds_not_one_only_accepted() {
         tilt_azimuth_deg: 20.0,
         length_change_mm: -0.5,
     };
-    model.on_intent(Intent::SetToolFault(Some(bent)));
+    model.on_intent(Intent::SetToolFault(Some(bent)), NOW);
     act(
         &mut model,
         &worker,
@@ -411,7 +421,7 @@ fn verdicts_judge_the_tcf_the_robot_holds_not_one_only_accepted() {
         Some(TcfSource::Taught)
     );
     // Apply: the virtual cell holds it, as a robot's registers would.
-    let effects = model.on_intent(Intent::ApplyToRobot);
+    let effects = model.on_intent(Intent::ApplyToRobot, NOW);
     assert!(
         effects.contains(&Effect::Worker(Command::PublishTcf(
             first.result.flange_from_tool
@@ -426,7 +436,7 @@ fn verdicts_judge_the_tcf_the_robot_holds_not_one_only_accepted() {
             "not applied"
         );
         if let Some(event) = worker.wait(Duration::from_millis(50)) {
-            model.on_event(event);
+            model.on_event(event, NOW);
         }
     }
     let applied = model.robot_tcf().expect("connected");
@@ -439,7 +449,7 @@ fn verdicts_judge_the_tcf_the_robot_holds_not_one_only_accepted() {
         lateral_offset_mm: [2.0, -1.6],
         ..bent
     };
-    model.on_intent(Intent::SetToolFault(Some(further)));
+    model.on_intent(Intent::SetToolFault(Some(further)), NOW);
     act(
         &mut model,
         &worker,
@@ -448,7 +458,7 @@ fn verdicts_judge_the_tcf_the_robot_holds_not_one_only_accepted() {
     );
     let second = model.last.clone().expect("a result");
     assert!(!second.result.within_tolerance);
-    model.on_intent(Intent::AcceptResult);
+    model.on_intent(Intent::AcceptResult, NOW);
     assert!(
         model.accepted_not_applied().is_some(),
         "accepted, not applied"
@@ -461,9 +471,10 @@ fn verdicts_judge_the_tcf_the_robot_holds_not_one_only_accepted() {
 
     // The next check of the same tool judges the TCF the robot holds (the applied one,
     // about 1.5 mm off the tool), not the accepted one, and the history row says so.
-    model.on_intent(Intent::SetCalibrationKind(
-        tcfcal::procedure::CalibrationKind::Check,
-    ));
+    model.on_intent(
+        Intent::SetCalibrationKind(tcfcal::procedure::CalibrationKind::Check),
+        NOW,
+    );
     let rows = act_recording(
         &mut model,
         &worker,

@@ -3,6 +3,7 @@
 //! the ones that stop the program end the link with their cause; power on and brake release
 //! take their time; local control refuses what it refuses.
 
+use crate::NOW;
 use std::thread;
 use std::time::{Duration, Instant};
 
@@ -216,7 +217,7 @@ fn local_control_refuses_remote_commands_and_the_link_says_so() {
 fn the_trainers_fault_panel_reaches_every_safety_state_of_the_virtual_cell() {
     use tcfcal::app::{Command, Effect, Intent, Model};
     let mut model = Model::new();
-    let effects = model.on_intent(Intent::SetSafety(SafetyStatus::SafeguardStop));
+    let effects = model.on_intent(Intent::SetSafety(SafetyStatus::SafeguardStop), NOW);
     match effects.as_slice() {
         [Effect::Worker(Command::SetFaults(f))] => {
             assert_eq!(f.safety, SafetyStatus::SafeguardStop)
