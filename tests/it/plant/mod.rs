@@ -101,7 +101,7 @@ fn entry(tool: &str, time: i64, n: u32) -> Entry {
         UnitQuaternion::from_scaled_axis(Vector3::new(0.01, -0.02, 0.3 + f64::from(n) * 0.01));
     Entry {
         run_id: None,
-        kind: if n % 3 == 0 {
+        kind: if n.is_multiple_of(3) {
             EntryKind::Check
         } else {
             EntryKind::Calibration

@@ -208,6 +208,8 @@ impl Server {
             folder = self.folder.display()
         );
         use std::os::unix::process::CommandExt;
+        // Never waited for: the watcher outlives this process on purpose.
+        #[allow(clippy::zombie_processes)]
         Command::new("sh")
             .args(["-c", &script])
             // A process group of its own: a runner that kills the test's group (a timeout)

@@ -299,7 +299,7 @@ fn pem_certificates(pem: &[u8]) -> Vec<Vec<u8>> {
             break;
         };
         let stop = start + end + END.len();
-        out.push(rest[start..stop].as_bytes().to_vec());
+        out.push(rest.as_bytes()[start..stop].to_vec());
         rest = &rest[stop..];
     }
     out

@@ -142,8 +142,7 @@ impl PlantHistory {
     pub fn init(target: &PlantTarget) -> Result<Initialised, HistoryError> {
         let mut link = Link::connect(target).map_err(|e| error(target, e))?;
         let shown = target.shown();
-        let outcome = link
-            .call(async |c| {
+        link.call(async |c| {
                 let tx = c.transaction().await?;
                 tx.execute("SELECT pg_advisory_xact_lock($1)", &[&schema::INIT_LOCK])
                     .await?;
@@ -240,8 +239,7 @@ impl PlantHistory {
                     ),
                 },
                 e => error(target, e),
-            })?;
-        outcome
+            })?
     }
 
     pub fn shown(&self) -> &str {
