@@ -1,120 +1,14 @@
-//! The History screen (a table per tool; over time, the tool's deviation from the reference
+//! The History screen: a table per tool; over time, the tool's deviation from the reference
 //! and the change from the TCF in use that each verdict judged, against the tolerance band; a
-//! row's trace one click away) and the shell's side of the history: the database it opens,
-//! records into and reads.
-
-use std::path::PathBuf;
+//! row's trace one click away (the database itself is `app::executor`'s).
 
 use egui::{Color32, RichText, Ui};
 use egui_plot::{Axis, GridMark, Line, PlotPoints, Points, Span};
 
 use crate::app::history::{shows_drift, trace_name};
-use crate::app::{HistoryRow, Intent, Model, Record, ShellEvent};
+use crate::app::{HistoryRow, Intent, Model};
 use crate::files::results::num;
-use crate::history::{Entry, Filter, HistoryDb, HistoryError, TraceState, Verdict};
-
-/// The history database as the shell holds it: opened at first use, and again after a
-/// failure, so a refused file is reported at every run and nothing is written into it.
-pub struct HistoryStore {
-    path: Option<PathBuf>,
-    db: Option<HistoryDb>,
-}
-
-impl HistoryStore {
-    pub fn new(path: Option<PathBuf>) -> Self {
-        HistoryStore { path, db: None }
-    }
-
-    /// The database's path as shown to the technician.
-    fn shown_path(&self) -> String {
-        self.path
-            .as_ref()
-            .map(|p| p.display().to_string())
-            .unwrap_or_default()
-    }
-
-    fn db(&mut self) -> Result<Option<&mut HistoryDb>, HistoryError> {
-        let Some(path) = &self.path else {
-            return Ok(None);
-        };
-        if self.db.is_none() {
-            self.db = Some(HistoryDb::open(path)?);
-        }
-        Ok(self.db.as_mut())
-    }
-
-    /// Records a finished run, stamped now; what came of it, for the model (`None`: no
-    /// history is kept).
-    pub fn record(&mut self, record: Record) -> Option<ShellEvent> {
-        let mut entry = record.entry;
-        entry.time_unix_s = crate::history::now_unix_s();
-        let kind = entry.kind.name();
-        let outcome = self.db().and_then(|db| match db {
-            Some(db) => db.record(&entry, record.trace.as_deref()).map(Some),
-            None => Ok(None),
-        });
-        match outcome {
-            Ok(Some(stored)) => Some(ShellEvent::Recorded {
-                kind,
-                tool: stored.tool,
-            }),
-            Ok(None) => None,
-            Err(why) => {
-                self.db = None;
-                Some(ShellEvent::NotRecorded {
-                    kind,
-                    why: why.to_string(),
-                })
-            }
-        }
-    }
-
-    /// The rows of one tool and where they came from, for the report (`None`: no history).
-    pub fn entries_of_tool(
-        &mut self,
-        tool: &str,
-    ) -> Result<Option<(Vec<Entry>, String)>, HistoryError> {
-        let shown = self.shown_path();
-        match self.db() {
-            Ok(Some(db)) => db
-                .entries(&Filter::tool(tool))
-                .map(|rows| Some((rows, shown))),
-            Ok(None) => Ok(None),
-            Err(why) => {
-                self.db = None;
-                Err(why)
-            }
-        }
-    }
-
-    /// Reads every row for the History screen.
-    pub fn load(&mut self) -> ShellEvent {
-        let shown = self.shown_path();
-        match self.db() {
-            Ok(Some(db)) => match db.entries(&Filter::default()) {
-                Ok(entries) => ShellEvent::HistoryLoaded {
-                    source: shown,
-                    rows: entries
-                        .into_iter()
-                        .map(|entry| HistoryRow {
-                            trace: entry.trace_state(),
-                            entry,
-                        })
-                        .collect(),
-                },
-                Err(e) => ShellEvent::HistoryNotRead(e.to_string()),
-            },
-            Ok(None) => ShellEvent::HistoryLoaded {
-                source: "this window was started without a history (nothing is recorded)".into(),
-                rows: Vec::new(),
-            },
-            Err(why) => {
-                self.db = None;
-                ShellEvent::HistoryNotOpened(why.to_string())
-            }
-        }
-    }
-}
+use crate::history::{Entry, TraceState, Verdict};
 
 fn shown_tool(tool: &str) -> &str {
     if tool.trim().is_empty() {

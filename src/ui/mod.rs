@@ -1,9 +1,9 @@
 //! The commissioning app's window: the shell that feeds the model, carries out its effects
-//! (worker commands, Stop, file dialogs, the autosave, recording in the history) and hands the
-//! outcome back to the model as [`ShellEvent`]s, and lays out the top bar with the Stop button,
-//! the navigation and the current screen. Each screen has its file (`cell`, `commissioning`,
-//! `perpendicularity`, `reference`, `calibrate`, `troubleshoot`, [`history`]), the pieces they
-//! share are in `widgets`, the History screen's database handle in [`history`].
+//! (worker commands and Stop here, file dialogs here with the files themselves written and read
+//! by `app::executor`) and hands the outcome back to the model as [`ShellEvent`]s, and lays out
+//! the top bar with the Stop button, the navigation and the current screen. Each screen has its
+//! file (`cell`, `commissioning`, `perpendicularity`, `reference`, `calibrate`, `troubleshoot`,
+//! [`history`]), the pieces they share are in `widgets`.
 
 mod calibrate;
 mod cell;
@@ -25,10 +25,11 @@ use std::time::{Duration, Instant};
 
 use egui::{Color32, RichText, Ui};
 
+use crate::app::executor::{self, Executor};
 use crate::app::{
     CellChoice, Effect, Intent, KeepOrDrop, Model, Screen, ShellEvent, Worker, WrittenFile,
 };
-use crate::session::{self, SessionError, SessionFile};
+use crate::session;
 
 pub use native::{DEFAULT_SIZE, Scripted, run, save_png, screenshot, script_for};
 
@@ -114,8 +115,8 @@ pub struct TcfcalApp {
     answers: (Sender<DialogAnswer>, Receiver<DialogAnswer>),
     /// The scripted dialogs' answers, taken in the next frame.
     scripted: Vec<DialogAnswer>,
-    autosave: Option<PathBuf>,
-    last_autosave: Option<(Instant, String)>,
+    /// Reads and writes the files, the autosave and the history.
+    files: Executor,
     /// A session open waiting for "discard unsaved changes?".
     confirm_open: bool,
     /// Closing the window, waiting for an answer or for the run or the save to end.
@@ -126,7 +127,6 @@ pub struct TcfcalApp {
     deferred: Vec<Effect>,
     /// An open for which no file dialog could be shown: the path the technician types.
     typed_open: Option<TypedOpen>,
-    history: history::HistoryStore,
 }
 
 impl TcfcalApp {
@@ -140,25 +140,20 @@ impl TcfcalApp {
         let worker = Worker::spawn(repaint);
         let mut model = Model::new();
         model.cell_choice = options.cell;
-        let restored = options
-            .autosave
-            .as_ref()
-            .filter(|path| path.exists())
-            .map(|path| session_read(path, true));
+        let files = Executor::new(options.history, options.autosave);
+        let restored = files.restore();
         let mut app = TcfcalApp {
             model,
             worker,
             dialogs: options.dialogs,
             answers: mpsc::channel(),
             scripted: Vec::new(),
-            autosave: options.autosave,
-            last_autosave: None,
+            files,
             confirm_open: false,
             closing: None,
             close_confirmed: false,
             deferred: Vec::new(),
             typed_open: None,
-            history: history::HistoryStore::new(options.history),
         };
         if let Some(event) = restored {
             app.take_in(event);
@@ -194,20 +189,19 @@ impl TcfcalApp {
         }
     }
 
-    /// The effects that need no window: worker commands and the history. A dialog asked for
-    /// here waits for the next frame.
+    /// The effects that need no window: worker commands, Stop, and the files the executor
+    /// carries out. A dialog asked for here waits for the next frame.
     fn carry_out_windowless(&mut self, effect: Effect) {
-        match effect {
-            Effect::Record(record) => {
-                if let Some(event) = self.history.record(*record) {
+        let effect = match self.files.carry_out(effect) {
+            Ok(outcome) => {
+                if let Some(event) = outcome {
                     self.take_in(event);
                 }
+                return;
             }
-            Effect::LoadHistory => {
-                let event = self.history.load();
-                self.take_in(event);
-            }
-            Effect::OpenTraceFile(path) => self.open_trace(&path),
+            Err(effect) => *effect,
+        };
+        match effect {
             Effect::Worker(command) => {
                 if let Err(gone) = self.worker.send(command) {
                     let lost = crate::app::Event::LinkLost(gone.to_string());
@@ -339,50 +333,25 @@ impl TcfcalApp {
             DialogAnswer::Cancelled => {}
             DialogAnswer::Unavailable { kind, fallback } => self.without_dialog(kind, fallback),
             DialogAnswer::SaveSession(path) => {
-                let written = self
-                    .model
-                    .session_file()
-                    .write(&path)
-                    .map_err(WriteError::from);
-                self.tell_written(written, WrittenFile::Session, path);
+                self.write(WrittenFile::Session, path);
                 if self.closing == Some(Closing::SaveThenClose) && self.model.unsaved {
                     // Not saved: the error is on screen and the window stays.
                     self.closing = None;
                 }
             }
-            DialogAnswer::OpenSession(path) => {
-                let event = session_read(&path, false);
-                self.take_in(event);
-            }
-            DialogAnswer::ExportResult(path) => {
-                let Some(last) = &self.model.last else { return };
-                let written = serde_json::to_string_pretty(&last.report)
-                    .map_err(WriteError::from)
-                    .and_then(|text| {
-                        crate::files::write_atomically(&path, (text + "\n").as_bytes())
-                            .map_err(WriteError::from)
-                    });
-                self.tell_written(written, WrittenFile::Result, path);
-            }
-            DialogAnswer::SaveTrace(path) => {
-                let Some(trace) = &self.model.last_trace else {
-                    return;
-                };
-                let written = trace.write(&path).map_err(WriteError::from);
-                self.tell_written(written, WrittenFile::Trace, path);
-            }
-            DialogAnswer::Report(path) => {
-                let written = self.write_report(&path);
-                self.tell_written(written, WrittenFile::Report, path);
-            }
-            DialogAnswer::OpenStations(path) => {
-                let stations = crate::files::stations::read(&path);
-                self.take_in(ShellEvent::StationsRead {
-                    source: path.display().to_string(),
-                    stations: Box::new(stations),
-                });
-            }
-            DialogAnswer::OpenTrace(path) => self.open_trace(&path),
+            DialogAnswer::OpenSession(path) => self.take_in(executor::read_session(&path, false)),
+            DialogAnswer::ExportResult(path) => self.write(WrittenFile::Result, path),
+            DialogAnswer::SaveTrace(path) => self.write(WrittenFile::Trace, path),
+            DialogAnswer::Report(path) => self.write(WrittenFile::Report, path),
+            DialogAnswer::OpenStations(path) => self.take_in(executor::read_stations(&path)),
+            DialogAnswer::OpenTrace(path) => self.take_in(executor::open_trace(&path)),
+        }
+    }
+
+    /// Has the executor write `file` to `path` and tells the model how it went.
+    fn write(&mut self, file: WrittenFile, path: PathBuf) {
+        if let Some(event) = self.files.write(file, path, &self.model) {
+            self.take_in(event);
         }
     }
 
@@ -427,28 +396,13 @@ impl TcfcalApp {
             }
             return;
         }
-        let ids = &self.model.identifiers;
-        let name = |v: &str, none: &str| {
-            let v: String = v
-                .trim()
-                .chars()
-                .map(|c| {
-                    if c.is_alphanumeric() || c == '-' {
-                        c
-                    } else {
-                        '_'
-                    }
-                })
-                .collect();
-            if v.is_empty() { none.to_owned() } else { v }
-        };
-        let file = format!(
-            "{}-{}-{}-{what}.{extension}",
-            name(&ids.cell, "cell"),
-            name(&ids.tool, "tool"),
-            crate::history::time::compact(crate::history::now_unix_s())
+        let path = executor::fallback_path(
+            &folder,
+            what,
+            extension,
+            &self.model.identifiers,
+            crate::history::now_unix_s(),
         );
-        let path = folder.join(file);
         let answer = match kind {
             DialogKind::SaveSession => DialogAnswer::SaveSession(path.clone()),
             DialogKind::ExportResult => DialogAnswer::ExportResult(path.clone()),
@@ -465,78 +419,9 @@ impl TcfcalApp {
         }
     }
 
-    /// The commissioning report of the current session, the last run and the tool's history.
-    fn write_report(&mut self, path: &std::path::Path) -> Result<(), WriteError> {
-        let session = self.model.session_file();
-        let trace = self.model.report_trace();
-        let history = self.history.entries_of_tool(&session.identifiers.tool);
-        let mut input =
-            crate::report::ReportInput::from_session(&session, trace, "the app's current session")?;
-        if let Some((entries, source)) = history? {
-            input.add_history(&entries, &source);
-        }
-        crate::report::write(&input, path)?;
-        Ok(())
-    }
-
-    /// Tells the model how writing a file went.
-    fn tell_written(&mut self, outcome: Result<(), WriteError>, file: WrittenFile, path: PathBuf) {
-        let event = match outcome {
-            Ok(()) => ShellEvent::Written { file, path },
-            Err(e) => ShellEvent::NotWritten {
-                file,
-                why: e.to_string(),
-            },
-        };
-        self.take_in(event);
-    }
-
-    /// Reads a trace and puts its analysis on the troubleshoot screen.
-    fn open_trace(&mut self, path: &std::path::Path) {
-        let analysed = crate::files::trace::TraceFile::read(path)
-            .map_err(|e| e.to_string())
-            .and_then(|trace| {
-                let text = crate::workflow::trace_analysis::analyze_trace(
-                    &trace,
-                    crate::workflow::trace_analysis::AnalysisOutput::Table,
-                )
-                .map_err(|e| e.to_string())?;
-                Ok((text, crate::series::trace_samples(&trace)?))
-            });
-        let event = match analysed {
-            Ok((text, samples)) => ShellEvent::TraceAnalysed {
-                source: path.display().to_string(),
-                text,
-                samples,
-            },
-            Err(why) => ShellEvent::TraceNotAnalysed(why),
-        };
-        self.take_in(event);
-    }
-
     fn autosave_now(&mut self, force: bool) {
-        let Some(path) = &self.autosave else { return };
-        if self.model.is_running() && !force {
-            return;
-        }
-        if let Some((at, _)) = &self.last_autosave
-            && at.elapsed() < Duration::from_secs(1)
-            && !force
-        {
-            return;
-        }
-        let file = self.model.session_file();
-        let text = file.to_json();
-        if self.last_autosave.as_ref().is_some_and(|(_, t)| *t == text) {
-            self.last_autosave = Some((Instant::now(), text));
-            return;
-        }
-        match file.write_autosave(path) {
-            Ok(()) => self.last_autosave = Some((Instant::now(), text)),
-            Err(e) => {
-                self.last_autosave = Some((Instant::now(), text));
-                self.take_in(ShellEvent::AutosaveFailed(e.to_string()));
-            }
+        if let Some(event) = self.files.autosave(&self.model, force) {
+            self.take_in(event);
         }
     }
 
@@ -808,36 +693,6 @@ enum Closing {
     StopThenClose,
     /// Close once the session is saved (a cancelled or failed save keeps the window).
     SaveThenClose,
-}
-
-/// A session file read for the model (`autosave`: the one restored at start).
-fn session_read(path: &std::path::Path, autosave: bool) -> ShellEvent {
-    match SessionFile::read(path) {
-        Ok(file) => ShellEvent::SessionRead {
-            file: Box::new(file),
-            source: path.display().to_string(),
-            autosave,
-        },
-        Err(e) => ShellEvent::SessionNotRead {
-            why: e.to_string(),
-            autosave,
-        },
-    }
-}
-
-/// Why the shell could not write a file, from whichever layer failed.
-#[derive(Debug, thiserror::Error)]
-enum WriteError {
-    #[error(transparent)]
-    File(#[from] crate::files::FileError),
-    #[error(transparent)]
-    Json(#[from] serde_json::Error),
-    #[error(transparent)]
-    Session(#[from] SessionError),
-    #[error(transparent)]
-    Report(#[from] crate::report::ReportError),
-    #[error("the history cannot be read: {0}")]
-    History(#[from] crate::history::HistoryError),
 }
 
 enum CloseAnswer {

@@ -50,6 +50,7 @@ const CRATES: &[(&str, &str, &[&str])] = &[
             "tcfcal-ur",
             "tcfcal-job",
             "tcfcal-history",
+            "tcfcal-report",
         ],
     ),
     (

@@ -15,6 +15,7 @@ use tcfcal_job::{files, series, workflow};
 use tcfcal_sim as sim;
 use tcfcal_ur as ur;
 
+pub mod executor;
 pub mod history;
 mod intents;
 mod outcomes;
