@@ -446,7 +446,7 @@ impl TcfcalApp {
         navigation(ui, &self.model, &mut intents);
         // The error banner sits below the screen, so it never pushes the screen's buttons away
         // from under the pointer when it appears.
-        if let Some(error) = &self.model.error {
+        if let Some(error) = &self.model.messages.error {
             egui::Panel::bottom("error_banner").show(ui, |ui| {
                 egui::Frame::new()
                     .fill(Color32::from_rgb(255, 228, 225))
@@ -838,7 +838,7 @@ fn top_bar(ui: &mut Ui, model: &Model, intents: &mut Vec<Intent>) -> egui::Pos2 
                 if model.unsaved {
                     ui.label(RichText::new("unsaved changes").italics());
                 }
-                if let Some(notice) = &model.notice {
+                if let Some(notice) = &model.messages.notice {
                     ui.label(RichText::new(notice).color(Color32::from_rgb(40, 160, 70)));
                 }
                 stop_rect.min

@@ -126,7 +126,7 @@ impl Scripted {
     /// Runs the next intent if the app is idle; `true` once the script is done.
     pub fn advance(&mut self, ctx: &egui::Context) -> Result<bool, String> {
         self.app.pump();
-        if let Some(error) = &self.app.model.error {
+        if let Some(error) = &self.app.model.messages.error {
             return Err(error.clone());
         }
         if self.app.model.is_running() {

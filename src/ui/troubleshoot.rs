@@ -83,7 +83,7 @@ pub fn view(ui: &mut Ui, model: &Model, intents: &mut Vec<Intent>) {
         .max_height(220.0)
         .stick_to_bottom(true)
         .show(ui, |ui| {
-            for line in &model.log {
+            for line in &model.messages.log {
                 ui.monospace(line);
             }
         });

@@ -49,7 +49,7 @@ fn settle(model: &mut Model, worker: &Worker, limit: Duration) {
     }
     panic!(
         "the run did not end within {limit:?}: {:?} {:?}",
-        model.log,
+        model.messages.log,
         model.live.steps.last()
     );
 }
@@ -99,7 +99,14 @@ fn connect_asks_the_worker_and_waits() {
 fn nothing_starts_before_its_prerequisites() {
     let mut model = Model::new();
     assert!(model.on_intent(Intent::StartCommissioning, NOW).is_empty());
-    assert!(model.error.as_deref().unwrap_or("").contains("connect"));
+    assert!(
+        model
+            .messages
+            .error
+            .as_deref()
+            .unwrap_or("")
+            .contains("connect")
+    );
     assert!(model.on_intent(Intent::StartReference, NOW).is_empty());
     assert!(model.on_intent(Intent::StartCalibration, NOW).is_empty());
     assert!(!model.is_running());
@@ -142,7 +149,7 @@ fn connect_ur(model: &mut Model, worker: &Worker, setup: UrSetup) -> RobotInfo {
         .cell
         .as_ref()
         .and_then(|c| c.robot.clone())
-        .unwrap_or_else(|| panic!("not connected: {:?}", model.error))
+        .unwrap_or_else(|| panic!("not connected: {:?}", model.messages.error))
 }
 
 /// Feeds the idle worker's news to the model until the robot's live state arrives.
@@ -239,7 +246,7 @@ fn ur_form_fields_are_checked_with_what_to_fix() {
         let effects = model.on_intent(Intent::Connect, NOW);
         assert!(effects.is_empty(), "{setup:?} was not refused");
         assert_eq!(model.run, RunState::Idle);
-        let error = model.error.clone().unwrap_or_default();
+        let error = model.messages.error.clone().unwrap_or_default();
         assert!(error.contains(expected), "{error:?} lacks {expected:?}");
     }
     // The defaults are a valid form; 1 mm = 1000 µm is where the TCF's position is.
@@ -276,7 +283,7 @@ fn a_refused_ur_connection_says_where_it_tried() {
     carry_out(&mut model, &worker, effects);
     settle(&mut model, &worker, Duration::from_secs(10));
     assert!(model.cell.is_none());
-    let error = model.error.clone().unwrap_or_default();
+    let error = model.messages.error.clone().unwrap_or_default();
     assert!(
         error.contains("cannot connect to the robot at 127.0.0.1"),
         "{error}"
@@ -311,10 +318,11 @@ fn a_ur_robot_without_its_primary_port_connects_and_the_log_says_what_to_open() 
     let robot = connect_ur(&mut model, &worker, setup);
     assert!(robot.robot_messages.contains("not available"), "{robot:?}");
     let warning = model
+        .messages
         .log
         .iter()
         .find(|l| l.contains("warning:"))
-        .unwrap_or_else(|| panic!("no warning in {:?}", model.log));
+        .unwrap_or_else(|| panic!("no warning in {:?}", model.messages.log));
     assert!(warning.contains("cannot report"), "{warning}");
     assert!(warning.contains(&format!("open port {port}")), "{warning}");
 }
@@ -339,7 +347,7 @@ fn on_a_ur_robot_runs_wait_for_the_tool_change_and_a_lost_link_stops_everything(
 
     // Without jog stations commissioning is refused, saying which are missing.
     assert!(model.on_intent(Intent::StartCommissioning, NOW).is_empty());
-    let error = model.error.clone().unwrap_or_default();
+    let error = model.messages.error.clone().unwrap_or_default();
     assert!(error.contains("A, B, C, D missing"), "{error}");
     // Teach all four at the flange as it is: then the run waits for the pin.
     for i in 0..4 {
@@ -378,7 +386,7 @@ fn on_a_ur_robot_runs_wait_for_the_tool_change_and_a_lost_link_stops_everything(
             .on_intent(Intent::StartCommissioning, NOW)
             .is_empty()
     );
-    let error = in_metres.error.clone().unwrap_or_default();
+    let error = in_metres.messages.error.clone().unwrap_or_default();
     assert!(error.contains("look like metres"), "{error}");
     assert!(in_metres.tool_change.is_none());
     assert!(model.on_intent(Intent::StartCommissioning, NOW).is_empty());
@@ -396,6 +404,7 @@ fn on_a_ur_robot_runs_wait_for_the_tool_change_and_a_lost_link_stops_everything(
     assert!(model.on_intent(Intent::ConfirmToolChange, NOW).is_empty());
     assert!(
         model
+            .messages
             .error
             .as_deref()
             .unwrap_or("")
@@ -412,7 +421,7 @@ fn on_a_ur_robot_runs_wait_for_the_tool_change_and_a_lost_link_stops_everything(
     }
     assert!(model.cell.is_none(), "the lost link did not show");
     assert!(model.robot_status.is_none());
-    let error = model.error.clone().unwrap_or_default();
+    let error = model.messages.error.clone().unwrap_or_default();
     assert!(error.contains("link to the robot was lost"), "{error}");
     assert!(model.on_intent(Intent::StartCommissioning, NOW).is_empty());
 }
@@ -435,7 +444,7 @@ fn a_robot_moved_after_start_does_not_make_the_first_move_shown() {
         .expect("on a robot")
         .expect("plausible stations");
     assert!(model.on_intent(Intent::StartCommissioning, NOW).is_empty());
-    assert!(model.tool_change.is_some(), "{:?}", model.error);
+    assert!(model.tool_change.is_some(), "{:?}", model.messages.error);
 
     // While the pin is mounted, the flange is jogged 60 mm sideways: the first move from
     // here is longer than the one shown.
@@ -472,7 +481,7 @@ fn a_robot_moved_after_start_does_not_make_the_first_move_shown() {
         Intent::ConfirmToolChange,
         Duration::from_secs(20),
     );
-    let error = model.error.clone().unwrap_or_default();
+    let error = model.messages.error.clone().unwrap_or_default();
     assert!(
         error.contains("the robot moved since Start was pressed"),
         "{error}"
@@ -487,7 +496,7 @@ fn a_robot_moved_after_start_does_not_make_the_first_move_shown() {
     assert!(model.commissioned.is_none());
     // A new Start asks again, for the move from here.
     assert!(model.on_intent(Intent::StartCommissioning, NOW).is_empty());
-    assert!(model.tool_change.is_some(), "{:?}", model.error);
+    assert!(model.tool_change.is_some(), "{:?}", model.messages.error);
     assert_eq!(model.on_intent(Intent::Stop, NOW), vec![Effect::RaiseStop]);
     drop(worker);
     controller.shutdown();
@@ -497,9 +506,23 @@ fn a_robot_moved_after_start_does_not_make_the_first_move_shown() {
 fn apply_and_the_jog_stations_are_refused_without_what_they_need() {
     let mut model = Model::new();
     assert!(model.on_intent(Intent::ApplyToRobot, NOW).is_empty());
-    assert!(model.error.as_deref().unwrap_or("").contains("no result"));
+    assert!(
+        model
+            .messages
+            .error
+            .as_deref()
+            .unwrap_or("")
+            .contains("no result")
+    );
     assert!(model.on_intent(Intent::TeachStation(0), NOW).is_empty());
-    assert!(model.error.as_deref().unwrap_or("").contains("UR robot"));
+    assert!(
+        model
+            .messages
+            .error
+            .as_deref()
+            .unwrap_or("")
+            .contains("UR robot")
+    );
     assert!(model.on_intent(Intent::LoadStations, NOW).is_empty());
 }
 
@@ -519,6 +542,7 @@ fn unknown_scenario_is_refused_with_its_name() {
     assert!(model.cell.is_none());
     assert!(
         model
+            .messages
             .error
             .as_deref()
             .unwrap_or("")
@@ -593,9 +617,9 @@ fn failed_run_shows_the_procedure_message() {
         Some(message)
     );
     assert!(!model.is_running());
-    let error = model.error.clone().unwrap_or_default();
+    let error = model.messages.error.clone().unwrap_or_default();
     assert!(error.contains("no cut on the X beam"), "{error}");
-    assert!(model.log.iter().any(|l| l.contains("no cut")));
+    assert!(model.messages.log.iter().any(|l| l.contains("no cut")));
 }
 
 /// A refusal before anything moved (no trace of its own) and a run the operator stopped are
@@ -640,7 +664,14 @@ fn lost_link_ends_the_run_and_forgets_the_cell() {
     model.on_event(Event::LinkLost("cable pulled".into()), NOW);
     assert!(!model.is_running());
     assert!(model.cell.is_none());
-    assert!(model.error.as_deref().unwrap_or("").contains("lost"));
+    assert!(
+        model
+            .messages
+            .error
+            .as_deref()
+            .unwrap_or("")
+            .contains("lost")
+    );
     assert_eq!(model.next_step(), "Choose the cell and press Connect.");
 }
 
@@ -655,7 +686,7 @@ fn the_job_on_the_virtual_cell_through_the_model() {
         Intent::Connect,
         Duration::from_secs(10),
     );
-    assert!(model.cell.is_some(), "{:?}", model.error);
+    assert!(model.cell.is_some(), "{:?}", model.messages.error);
 
     act(
         &mut model,
@@ -663,10 +694,12 @@ fn the_job_on_the_virtual_cell_through_the_model() {
         Intent::StartCommissioning,
         Duration::from_secs(60),
     );
-    let commissioned = model
-        .commissioned
-        .clone()
-        .unwrap_or_else(|| panic!("not commissioned: {:?} {:?}", model.error, model.log));
+    let commissioned = model.commissioned.clone().unwrap_or_else(|| {
+        panic!(
+            "not commissioned: {:?} {:?}",
+            model.messages.error, model.messages.log
+        )
+    });
     assert!((commissioned.perpendicularity.epsilon_deg - 90.0).abs() < 1.0);
     assert!(!model.live.samples.is_empty());
     assert!(!model.live.steps.is_empty());
@@ -678,7 +711,7 @@ fn the_job_on_the_virtual_cell_through_the_model() {
         Intent::StartReference,
         Duration::from_secs(60),
     );
-    assert!(model.reference.is_some(), "{:?}", model.error);
+    assert!(model.reference.is_some(), "{:?}", model.messages.error);
     assert!(!model.preview().is_empty());
 
     let fault = ToolFault {
@@ -715,7 +748,7 @@ fn the_job_on_the_virtual_cell_through_the_model() {
     assert!(model.last.is_none(), "the old result is still shown");
     carry_out(&mut model, &worker, effects);
     settle(&mut model, &worker, Duration::from_secs(60));
-    let error = model.error.clone().unwrap_or_default();
+    let error = model.messages.error.clone().unwrap_or_default();
     assert!(error.contains("clean the lenses"), "{error}");
     assert!(model.last.is_none());
     // The failed check left its trace for troubleshooting, but the report does not print its
@@ -754,7 +787,14 @@ fn pulling_the_cable_mid_run_stops_it_and_says_so() {
     settle(&mut model, &worker, Duration::from_secs(20));
     assert!(model.commissioned.is_none());
     assert!(model.cell.is_none());
-    assert!(model.error.as_deref().unwrap_or("").contains("lost"));
+    assert!(
+        model
+            .messages
+            .error
+            .as_deref()
+            .unwrap_or("")
+            .contains("lost")
+    );
 }
 
 #[test]
@@ -780,6 +820,7 @@ fn stop_mid_run_is_reported_as_the_operators() {
     assert!(model.commissioned.is_none());
     assert!(
         model
+            .messages
             .error
             .as_deref()
             .unwrap_or("")
@@ -797,15 +838,15 @@ fn actions_on_a_result_are_refused_before_there_is_one() {
         Intent::AnalyseLastRun,
         Intent::SaveLastTrace,
     ] {
-        model.error = None;
+        model.messages.error = None;
         assert!(
             model.on_intent(intent.clone(), NOW).is_empty(),
             "{intent:?}"
         );
-        assert!(model.error.is_some(), "{intent:?} says why");
+        assert!(model.messages.error.is_some(), "{intent:?} says why");
     }
     model.on_intent(Intent::DismissError, NOW);
-    assert!(model.error.is_none());
+    assert!(model.messages.error.is_none());
 }
 
 #[test]
@@ -816,7 +857,7 @@ fn the_report_is_offered_even_before_there_is_a_result() {
         model.on_intent(Intent::MakeReport, NOW),
         vec![Effect::ReportDialog]
     );
-    assert!(model.error.is_none());
+    assert!(model.messages.error.is_none());
 }
 
 #[test]
@@ -881,7 +922,14 @@ fn a_second_run_is_refused_while_one_runs() {
             .on_intent(Intent::ChooseCell(CellChoice::default()), NOW)
             .is_empty()
     );
-    assert!(model.error.as_deref().unwrap_or("").contains("run"));
+    assert!(
+        model
+            .messages
+            .error
+            .as_deref()
+            .unwrap_or("")
+            .contains("run")
+    );
     // Stop still works.
     assert_eq!(model.on_intent(Intent::Stop, NOW), vec![Effect::RaiseStop]);
     assert_eq!(
@@ -961,7 +1009,7 @@ fn a_jog_step_moves_the_flange_by_the_step() {
         "{first:?} {second:?}"
     );
     assert!((first[1] - second[1]).abs() < 0.01);
-    assert!(model.error.is_none(), "{:?}", model.error);
+    assert!(model.messages.error.is_none(), "{:?}", model.messages.error);
 }
 
 #[test]
@@ -1006,7 +1054,7 @@ fn wait_for_jog(model: &mut Model, worker: &Worker) {
             let jogged = matches!(event, Event::Jogged { .. });
             model.on_event(event, NOW);
             if jogged {
-                assert!(model.error.is_none(), "{:?}", model.error);
+                assert!(model.messages.error.is_none(), "{:?}", model.messages.error);
                 return;
             }
         }
@@ -1020,7 +1068,7 @@ fn flange_now(model: &Model) -> nalgebra::Vector3<f64> {
 
 fn turn_pin(model: &mut Model, worker: &Worker, attitude: PinAttitude) {
     let effects = model.on_intent(Intent::TurnPin(attitude), NOW);
-    assert!(!effects.is_empty(), "{:?}", model.error);
+    assert!(!effects.is_empty(), "{:?}", model.messages.error);
     carry_out(model, worker, effects);
     wait_for_jog(model, worker);
 }
@@ -1192,7 +1240,11 @@ fn an_automatic_sweep_that_would_hit_a_smaller_housing_ends_before_the_move() {
         Intent::StartCommissioning,
         Duration::from_secs(120),
     );
-    let why = model.error.clone().expect("the run ended with an error");
+    let why = model
+        .messages
+        .error
+        .clone()
+        .expect("the run ended with an error");
     assert!(
         why.contains("refused before it moved")
             && why.contains("the pin would")
@@ -1241,7 +1293,7 @@ fn a_pin_turn_that_would_hit_the_housing_is_refused_with_the_lift_that_clears_it
     let effects = model.on_intent(Intent::TurnPin(PinAttitude::AlongX), NOW);
     assert!(effects.is_empty(), "the turn was sent: {effects:?}");
     assert!(!model.is_running());
-    let why = model.error.clone().expect("a refusal");
+    let why = model.messages.error.clone().expect("a refusal");
     assert!(why.contains("the X beam's receiver head"), "{why}");
     let lift: f64 = why
         .split("jog the pin up at least ")
@@ -1249,7 +1301,7 @@ fn a_pin_turn_that_would_hit_the_housing_is_refused_with_the_lift_that_clears_it
         .and_then(|rest| rest.split(' ').next())
         .and_then(|n| n.parse().ok())
         .unwrap_or_else(|| panic!("no lift in {why:?}"));
-    model.error = None;
+    model.messages.error = None;
     // Proof that it would have: the same turn sent past the model's check, on the virtual
     // cell (which has no housing to hit), swept the pin into the head.
     worker
@@ -1277,9 +1329,9 @@ fn a_pin_turn_that_would_hit_the_housing_is_refused_with_the_lift_that_clears_it
 
     // Lifted by what the message says, the same turn clears the housing all the way.
     jog_by(&mut model, &worker, [0.0, 0.0, lift]);
-    model.error = None;
+    model.messages.error = None;
     let effects = model.on_intent(Intent::TurnPin(PinAttitude::AlongX), NOW);
-    assert!(!effects.is_empty(), "{:?}", model.error);
+    assert!(!effects.is_empty(), "{:?}", model.messages.error);
     carry_out(&mut model, &worker, effects);
     let swept = jog_poses(&mut model, &worker);
     let (gap, _) = least_gap_to_housing(&truth, &swept, &pin);
@@ -1292,15 +1344,15 @@ fn a_pin_turn_that_would_hit_the_housing_is_refused_with_the_lift_that_clears_it
     jog_by(&mut model, &worker, [0.0, 0.0, 40.0]);
     let effects = model.on_intent(Intent::StartCommissioning, NOW);
     assert!(effects.is_empty(), "{effects:?}");
-    let why = model.error.clone().expect("a refusal");
+    let why = model.messages.error.clone().expect("a refusal");
     assert!(
         why.contains("turned 90° from vertical") && why.contains("Pin vertical"),
         "{why}"
     );
-    model.error = None;
+    model.messages.error = None;
     turn_pin(&mut model, &worker, PinAttitude::Vertical);
     let effects = model.on_intent(Intent::StartCommissioning, NOW);
-    assert!(!effects.is_empty(), "{:?}", model.error);
+    assert!(!effects.is_empty(), "{:?}", model.messages.error);
     carry_out(&mut model, &worker, effects);
     worker.raise_stop();
     settle(&mut model, &worker, Duration::from_secs(30));
@@ -1314,7 +1366,7 @@ fn manual_commissioning_gives_the_frame_of_the_automatic_sweep() {
     let effects = model.on_intent(Intent::StartManualCapture, NOW);
     assert_eq!(effects, vec![Effect::Worker(Command::MountPin)]);
     carry_out(&mut model, &worker, effects);
-    model.error = None;
+    model.messages.error = None;
     jog_by(&mut model, &worker, [0.0, 0.0, 0.0]);
     model.on_intent(Intent::ClearJogEdges, NOW);
 
@@ -1356,7 +1408,7 @@ fn manual_commissioning_gives_the_frame_of_the_automatic_sweep() {
         jog_by(&mut model, &worker, (across * 2.0 * AROUND_MM).into());
         jog_by(&mut model, &worker, (-across * 2.0 * AROUND_MM).into());
         assert!(model.on_intent(Intent::CaptureManualPass, NOW).is_empty());
-        assert!(model.error.is_none(), "{:?}", model.error);
+        assert!(model.messages.error.is_none(), "{:?}", model.messages.error);
         assert_eq!(model.manual.pass, ManualPass::Vertical);
         // Vertical pass: up, turn the pin horizontal across the beam, its middle over the
         // point, and down through the beam and back up.
@@ -1373,7 +1425,7 @@ fn manual_commissioning_gives_the_frame_of_the_automatic_sweep() {
         jog_by(&mut model, &worker, [0.0, 0.0, -2.0 * AROUND_MM]);
         jog_by(&mut model, &worker, [0.0, 0.0, 2.0 * AROUND_MM]);
         let effects = model.on_intent(Intent::CaptureManualPass, NOW);
-        assert!(model.error.is_none(), "{:?}", model.error);
+        assert!(model.messages.error.is_none(), "{:?}", model.messages.error);
         if point == 3 {
             // The commissioning by hand is recorded like the automatic sweep's (issue 21).
             let [Effect::Record(record)] = effects.as_slice() else {
@@ -1453,6 +1505,7 @@ fn manual_commissioning_gives_the_frame_of_the_automatic_sweep() {
     assert!(model.on_intent(Intent::CaptureManualPass, NOW).is_empty());
     assert!(
         model
+            .messages
             .error
             .as_deref()
             .unwrap_or("")
@@ -1561,7 +1614,14 @@ fn the_history_screen_loads_and_opens_traces_through_effects() {
 
     // A missing trace or none is a message; nothing is opened and the screen stays.
     assert!(model.on_intent(Intent::OpenHistoryTrace(1), NOW).is_empty());
-    assert!(model.error.as_deref().unwrap_or("").contains("missing"));
+    assert!(
+        model
+            .messages
+            .error
+            .as_deref()
+            .unwrap_or("")
+            .contains("missing")
+    );
     assert!(model.on_intent(Intent::OpenHistoryTrace(2), NOW).is_empty());
     assert!(model.on_intent(Intent::OpenHistoryTrace(9), NOW).is_empty());
     assert_eq!(model.screen, Screen::History);
@@ -1602,7 +1662,7 @@ fn a_connected_idle_robot_wakes_the_window_at_a_modest_rate_and_a_beam_change_sh
         Intent::Connect,
         Duration::from_secs(30),
     );
-    assert!(model.cell.is_some(), "{:?}", model.error);
+    assert!(model.cell.is_some(), "{:?}", model.messages.error);
 
     let watch = |model: &mut Model, for_s: f64| {
         let start = Instant::now();
@@ -1657,11 +1717,11 @@ fn every_log_line_carries_the_time_of_day() {
     let _ = model.on_intent(Intent::StartCommissioning, at);
     let _ = model.on_event(Event::Log("from the worker".into()), at + 1);
     assert!(
-        model.log[0].starts_with("01:02:03 UTC  refused: "),
+        model.messages.log[0].starts_with("01:02:03 UTC  refused: "),
         "{:?}",
-        model.log
+        model.messages.log
     );
-    assert_eq!(model.log[1], "01:02:04 UTC  from the worker");
+    assert_eq!(model.messages.log[1], "01:02:04 UTC  from the worker");
 }
 
 #[test]
@@ -1685,7 +1745,7 @@ fn the_preview_is_the_path_the_robot_then_takes_for_a_tilted_and_an_offset_tcf()
     let reference = model
         .reference
         .as_ref()
-        .unwrap_or_else(|| panic!("no reference: {:?}", model.error))
+        .unwrap_or_else(|| panic!("no reference: {:?}", model.messages.error))
         .flange_from_tool;
     let tilted = reference * Isometry3::rotation(nalgebra::Vector3::x() * 2f64.to_radians());
     let offset = Isometry3::translation(2.0, -1.5, 0.0) * reference;
@@ -1715,7 +1775,7 @@ fn the_preview_is_the_path_the_robot_then_takes_for_a_tilted_and_an_offset_tcf()
             .steps
             .iter()
             .find(|s| s.circle)
-            .unwrap_or_else(|| panic!("{what}: no circle ran: {:?}", model.error));
+            .unwrap_or_else(|| panic!("{what}: no circle ran: {:?}", model.messages.error));
         let over_s = circle.over_s.expect("the circle ended");
         let path: Vec<[f64; 2]> = model
             .live
@@ -1784,7 +1844,7 @@ fn commissioned_with_reference(choice: CellChoice) -> (Model, Worker) {
         Intent::StartReference,
         Duration::from_secs(60),
     );
-    assert!(model.reference.is_some(), "{:?}", model.error);
+    assert!(model.reference.is_some(), "{:?}", model.messages.error);
     (model, worker)
 }
 
@@ -1832,12 +1892,13 @@ fn a_renamed_tool_asks_whether_to_keep_or_drop_its_reference() {
     assert!(dropping.measured_elsewhere.is_none());
     assert!(
         dropping
+            .messages
             .error
             .as_deref()
             .unwrap_or("")
             .contains("reference"),
         "{:?}",
-        dropping.error
+        dropping.messages.error
     );
 
     // Cancel changes nothing; Keep rebinds and starts the calibration asked for.
@@ -1863,7 +1924,7 @@ fn a_renamed_tool_asks_whether_to_keep_or_drop_its_reference() {
     );
     carry_out(&mut model, &worker, effects);
     settle(&mut model, &worker, Duration::from_secs(60));
-    assert!(model.last.is_some(), "{:?}", model.error);
+    assert!(model.last.is_some(), "{:?}", model.messages.error);
     assert!(!model.screen_measured_elsewhere(Screen::Reference));
 }
 
@@ -1891,7 +1952,7 @@ fn connecting_to_another_cell_asks_about_the_sensor_frame() {
         Intent::Connect,
         Duration::from_secs(10),
     );
-    assert!(model.cell.is_some(), "{:?}", model.error);
+    assert!(model.cell.is_some(), "{:?}", model.messages.error);
     assert!(model.settings_awaiting_connect().is_empty());
     let asked = model.measured_elsewhere.clone().expect("asked at connect");
     assert!(
@@ -1962,7 +2023,7 @@ fn a_sensor_knocked_after_commissioning_is_named_as_the_likely_cause() {
         Duration::from_secs(60),
     );
     assert!(model.last.is_none(), "a result was given");
-    let error = model.error.clone().unwrap_or_default();
+    let error = model.messages.error.clone().unwrap_or_default();
     let at = |what: &str| {
         error
             .find(what)

@@ -432,11 +432,12 @@ fn a_session_with_a_pin_length_in_metres_is_refused_at_connect() {
     );
     assert!(
         model
+            .messages
             .error
             .as_deref()
             .is_some_and(|e| e.contains("in mm, not m")),
         "{:?}",
-        model.error
+        model.messages.error
     );
 }
 

@@ -571,9 +571,9 @@ fn the_app_writes_the_report_of_its_session() {
         .click();
     harness.run();
     assert!(
-        harness.state().model.error.is_none(),
+        harness.state().model.messages.error.is_none(),
         "{:?}",
-        harness.state().model.error
+        harness.state().model.messages.error
     );
     let (text, boxes, _) = read_pdf(&out);
     assert_a4(&boxes);
@@ -582,18 +582,25 @@ fn the_app_writes_the_report_of_its_session() {
         harness
             .state()
             .model
+            .messages
             .log
             .iter()
             .any(|l| l.contains("commissioning report written")),
         "{:?}",
-        harness.state().model.log
+        harness.state().model.messages.log
     );
     // A folder that does not exist: the user is told, and nothing is left behind.
     harness
         .get_by_label("Commissioning report (PDF)...")
         .click();
     harness.run();
-    let error = harness.state().model.error.clone().unwrap_or_default();
+    let error = harness
+        .state()
+        .model
+        .messages
+        .error
+        .clone()
+        .unwrap_or_default();
     assert!(error.contains("the report was not written"), "{error}");
     assert!(!unwritable.exists());
 }

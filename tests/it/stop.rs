@@ -41,7 +41,7 @@ fn step_until(
         assert!(
             start.elapsed() < limit,
             "timed out; log: {:?}",
-            harness.state().model.log
+            harness.state().model.messages.log
         );
         harness.step();
         std::thread::sleep(Duration::from_millis(5));
@@ -116,7 +116,7 @@ fn stop_and_check(harness: &mut Harness<'_, TcfcalApp>) {
         at_rest_from - clicked_at <= 0.2 + VIEW_LAG_S,
         "at rest {:.3} s after Stop (robot time); log {:?}",
         at_rest_from - clicked_at,
-        model.log
+        model.messages.log
     );
     for step in &model.live.steps {
         assert!(
@@ -126,7 +126,13 @@ fn stop_and_check(harness: &mut Harness<'_, TcfcalApp>) {
             step.sent_s
         );
     }
-    assert!(model.log.iter().any(|l| l.contains("Stop pressed")));
+    assert!(
+        model
+            .messages
+            .log
+            .iter()
+            .any(|l| l.contains("Stop pressed"))
+    );
     // STOP is still there to press again.
     assert!(harness.query_by_label("STOP").is_some());
 }
@@ -194,7 +200,13 @@ fn opening_a_session_mid_jog_is_refused_and_stop_still_stops_the_jog() {
             .is_none(),
         "a question about opening while the robot moves"
     );
-    let refused = harness.state().model.error.clone().unwrap_or_default();
+    let refused = harness
+        .state()
+        .model
+        .messages
+        .error
+        .clone()
+        .unwrap_or_default();
     assert!(refused.contains("not now"), "{refused}");
     stop_and_check(&mut harness);
 }
@@ -266,6 +278,7 @@ fn closing_during_a_run_asks_about_the_robot_even_with_the_session_saved() {
         harness
             .state()
             .model
+            .messages
             .log
             .iter()
             .any(|l| l.contains("Stop pressed"))
@@ -292,7 +305,11 @@ fn save_in_the_close_dialog_saves_and_closes() {
         harness.step();
         closed |= asked_to_close(&harness);
     }
-    assert!(session.exists(), "{:?}", harness.state().model.error);
+    assert!(
+        session.exists(),
+        "{:?}",
+        harness.state().model.messages.error
+    );
     assert!(closed, "saved but the window stays open");
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -309,7 +326,7 @@ fn an_error_banner_does_not_move_the_screen_under_the_pointer() {
     // A refusal puts an error on screen (no pass has been jogged to capture).
     harness.state_mut().apply(&ctx, Intent::CaptureManualPass);
     harness.run_steps(3);
-    assert!(harness.state().model.error.is_some());
+    assert!(harness.state().model.messages.error.is_some());
     let after = harness.get_by_label("Start automatic sweep A to D").rect();
     assert_eq!(
         before, after,

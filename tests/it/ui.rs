@@ -65,13 +65,13 @@ fn wait_until(
             harness.run();
             return;
         }
-        if let Some(error) = &harness.state().model.error {
+        if let Some(error) = &harness.state().model.messages.error {
             panic!("the app shows an error: {error}");
         }
         assert!(
             start.elapsed() < limit,
             "timed out; log: {:?}",
-            harness.state().model.log
+            harness.state().model.messages.log
         );
         std::thread::sleep(Duration::from_millis(5));
     }
@@ -250,7 +250,7 @@ fn the_whole_job_through_the_window() {
     go_to(&mut harness, "6 Troubleshoot");
     harness.get_by_label("Save the last run's trace").click();
     harness.run();
-    assert!(trace.exists(), "{:?}", harness.state().model.error);
+    assert!(trace.exists(), "{:?}", harness.state().model.messages.error);
     harness
         .get_by_label("Open a saved trace and analyse it")
         .click();
@@ -263,9 +263,9 @@ fn the_whole_job_through_the_window() {
         .unwrap_or_default();
     assert!(analysis.contains("run.trace.json"), "{analysis}");
     assert!(
-        harness.state().model.error.is_none(),
+        harness.state().model.messages.error.is_none(),
         "{:?}",
-        harness.state().model.error
+        harness.state().model.messages.error
     );
     // The opened trace's signals are drawn, named, instead of the last run's.
     let recorded = tcfcal::files::trace::TraceFile::read(&trace)
@@ -313,7 +313,7 @@ fn the_whole_job_through_the_window() {
     harness.run();
     {
         let m = &harness.state().model;
-        let error = m.error.clone().unwrap_or_default();
+        let error = m.messages.error.clone().unwrap_or_default();
         assert!(error.contains("cannot be analysed"), "{error}");
         assert!(error.contains("cut.trace.json"), "{error}");
         assert_eq!(m.trace_analysis, analysis_before);
@@ -328,7 +328,11 @@ fn the_whole_job_through_the_window() {
     // Save the session, then open it in a new window.
     harness.get_by_label("Save session...").click();
     harness.run();
-    assert!(session.exists(), "{:?}", harness.state().model.error);
+    assert!(
+        session.exists(),
+        "{:?}",
+        harness.state().model.messages.error
+    );
     assert!(!harness.state().model.unsaved);
 
     let resaved = dir.join("resaved.tcfcal.json");
@@ -337,7 +341,7 @@ fn the_whole_job_through_the_window() {
     reopened.get_by_label("Open session...").click();
     reopened.run();
     let model = &reopened.state().model;
-    assert!(model.error.is_none(), "{:?}", model.error);
+    assert!(model.messages.error.is_none(), "{:?}", model.messages.error);
     assert!(model.commissioned.is_some());
     assert!(model.reference.is_some());
     let reopened_tcf = model.accepted_tcf.expect("the accepted TCF");
@@ -378,7 +382,13 @@ fn a_corrupt_session_file_is_refused_with_a_message() {
     harness.run();
     harness.get_by_label("Open session...").click();
     harness.run();
-    let error = harness.state().model.error.clone().unwrap_or_default();
+    let error = harness
+        .state()
+        .model
+        .messages
+        .error
+        .clone()
+        .unwrap_or_default();
     assert!(error.contains("not a tcfcal session"), "{error}");
     assert!(
         harness
@@ -422,7 +432,7 @@ fn continue_after(harness: &mut Harness<'_, TcfcalApp>, asked: &str, change: imp
         assert!(
             start.elapsed() < Duration::from_secs(5),
             "no tool-change question; error {:?}",
-            harness.state().model.error
+            harness.state().model.messages.error
         );
     }
     harness.run();
@@ -593,6 +603,7 @@ fn the_job_on_a_ur_robot_through_the_window() {
     while !harness
         .state()
         .model
+        .messages
         .log
         .iter()
         .any(|l| l.contains("the robot's TCF registers hold TCF"))
@@ -727,7 +738,7 @@ fn runs_are_recorded_and_the_history_opens_a_trace() {
     harness.get_by_label(&name).click();
     harness.run();
     let model = &harness.state().model;
-    assert!(model.error.is_none(), "{:?}", model.error);
+    assert!(model.messages.error.is_none(), "{:?}", model.messages.error);
     assert_eq!(model.screen, Screen::Troubleshoot);
     let analysis = model.trace_analysis.clone().unwrap_or_default();
     assert!(analysis.contains(&name), "{analysis}");
@@ -777,7 +788,13 @@ fn a_history_that_cannot_be_written_is_an_error_on_screen() {
         std::thread::sleep(Duration::from_millis(5));
     }
     harness.run();
-    let error = harness.state().model.error.clone().unwrap_or_default();
+    let error = harness
+        .state()
+        .model
+        .messages
+        .error
+        .clone()
+        .unwrap_or_default();
     assert!(
         error.contains("the commissioning was not recorded in the history"),
         "{error}"
@@ -824,7 +841,7 @@ fn a_truncated_history_is_refused_on_screen_and_left_as_it_is() {
     go_to(&mut harness, "History");
     harness.run();
     let model = &harness.state().model;
-    let error = model.error.clone().unwrap_or_default();
+    let error = model.messages.error.clone().unwrap_or_default();
     assert!(error.contains("is a damaged history"), "{error}");
     assert!(error.contains("restore it from a backup"), "{error}");
     assert!(
@@ -881,10 +898,10 @@ fn without_file_dialogs_saves_go_to_a_named_file_and_say_where() {
     let session = tcfcal::session::SessionFile::parse(&text, "fallback").expect("a session");
     assert_eq!(session.identifiers.tool, "glue nozzle G2");
     let model = &harness.state().model;
-    let error = model.error.clone().unwrap_or_default();
+    let error = model.messages.error.clone().unwrap_or_default();
     assert!(error.contains("xdg-desktop-portal"), "{error}");
     assert!(error.contains(&saved[0].display().to_string()), "{error}");
-    let notice = model.notice.clone().unwrap_or_default();
+    let notice = model.messages.notice.clone().unwrap_or_default();
     assert!(notice.contains(&saved[0].display().to_string()), "{notice}");
     assert!(
         harness.query_by_label(&notice).is_some(),
@@ -917,7 +934,7 @@ fn without_file_dialogs_saves_go_to_a_named_file_and_say_where() {
     assert_eq!(
         model.identifiers.tool, "glue nozzle G2",
         "{:?}",
-        model.error
+        model.messages.error
     );
     assert!(harness.query_by_label("Open a session").is_none());
     let _ = std::fs::remove_dir_all(&dir);
@@ -1195,6 +1212,7 @@ fn the_jog_view_follows_the_pin_and_warns_before_a_sweep_with_it_turned() {
     let error = harness
         .state()
         .model
+        .messages
         .error
         .clone()
         .expect("a refusal on screen");

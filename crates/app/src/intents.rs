@@ -17,7 +17,7 @@ impl Model {
     /// Handles what the user asked for at `at_unix_s` (the shell's clock).
     #[must_use = "the effects are what the shell must carry out"]
     pub fn on_intent(&mut self, intent: Intent, at_unix_s: i64) -> Vec<Effect> {
-        self.at_unix_s = at_unix_s;
+        self.messages.set_time(at_unix_s);
         match intent {
             // Screens and the history.
             Intent::Navigate(screen) => self.navigate(screen),
@@ -105,7 +105,7 @@ impl Model {
                 Vec::new()
             }
             Intent::DismissError => {
-                self.error = None;
+                self.messages.error = None;
                 Vec::new()
             }
             // Results.
@@ -186,7 +186,7 @@ impl Model {
             },
         };
         self.run = RunState::Connecting;
-        self.error = None;
+        self.messages.error = None;
         self.cell = None;
         self.robot_status = None;
         self.tool_change = None;

@@ -18,6 +18,7 @@ use tcfcal_ur as ur;
 pub mod executor;
 pub mod history;
 mod intents;
+pub mod messages;
 mod outcomes;
 mod screen;
 pub mod sensor_view;
@@ -44,6 +45,7 @@ pub use crate::workflow::{
     MeasuredFor, ReferenceTool,
 };
 pub use history::{HistoryRow, HistoryScreen, Record};
+pub use messages::Messages;
 pub use outcomes::{ShellEvent, WrittenFile};
 pub use screen::Screen;
 pub use vocabulary::{Command, Event, RobotCommissioning, RobotStatus};
@@ -458,14 +460,8 @@ pub struct Model {
     /// The latest beam states (X, Y blocked) and when they were read.
     pub beams: Option<(f64, [bool; 2])>,
     pub training: bool,
-    /// An error the user must see, in words that say what to do.
-    pub error: Option<String>,
-    /// The last file written and where ("session saved to ..."), shown in the top bar.
-    pub notice: Option<String>,
-    pub log: Vec<String>,
-    /// When the intent or event being taken in happened, Unix seconds: the shell's clock,
-    /// handed in with it (the model reads none); the log's lines carry it.
-    at_unix_s: i64,
+    /// The error, the notice of the last file written, the log.
+    pub messages: Messages,
     /// Whether something changed since the session was last saved or opened.
     pub unsaved: bool,
     /// The last opened trace's analysis (or the last run's, analysed again), as text.
@@ -524,10 +520,7 @@ impl Model {
             run: RunState::Idle,
             beams: None,
             training: false,
-            error: None,
-            notice: None,
-            log: Vec::new(),
-            at_unix_s: 0,
+            messages: Messages::default(),
             unsaved: false,
             trace_analysis: None,
             opened_trace: None,
@@ -706,7 +699,7 @@ impl Model {
     /// robot.
     fn start_or_ask(&mut self, kind: RunKind, ask: String, command: Command) -> Vec<Effect> {
         if self.on_robot() {
-            self.error = None;
+            self.messages.error = None;
             self.log_line(format!("waiting for the technician: {ask}"));
             self.tool_change = Some(ToolChange { ask, kind, command });
             Vec::new()
@@ -842,25 +835,14 @@ impl Model {
         }
     }
 
-    /// When the intent or event being taken in happened (the time the shell handed in with
-    /// it), Unix seconds.
-    pub fn at_unix_s(&self) -> i64 {
-        self.at_unix_s
-    }
-
-    /// Adds a line to the log, stamped with the time of day (UTC) of the intent or event
-    /// that wrote it: the troubleshooter reads it against the robot's own log and the history.
+    /// Adds a line to the log, stamped with the time of the intent or event being taken in.
     fn log_line(&mut self, line: impl Into<String>) {
-        let at = tcfcal_history::time::time_of_day_utc(self.at_unix_s);
-        self.log.push(format!("{at}  {}", line.into()));
-        if self.log.len() > 2000 {
-            self.log.drain(..1000);
-        }
+        self.messages.log(line);
     }
 
+    /// Shows and logs why something asked for is refused; nothing for the shell to do.
     fn refuse(&mut self, why: &str) -> Vec<Effect> {
-        self.error = Some(why.to_string());
-        self.log_line(format!("refused: {why}"));
+        self.messages.refuse(why);
         Vec::new()
     }
 
@@ -923,7 +905,7 @@ impl Model {
             run_number: self.live.run_number + 1,
             ..LiveBuffers::default()
         };
-        self.error = None;
+        self.messages.error = None;
         // Troubleshoot shows the new run, not an older trace's signals and analysis beside it.
         self.opened_trace = None;
         self.trace_analysis = None;
@@ -949,7 +931,7 @@ impl Model {
     /// commissioning or calibration asks to be recorded in the history.
     #[must_use = "the effects are what the shell must carry out"]
     pub fn on_event(&mut self, event: Event, at_unix_s: i64) -> Vec<Effect> {
-        self.at_unix_s = at_unix_s;
+        self.messages.set_time(at_unix_s);
         let mut effects = self.record_effects(&event);
         effects.extend(self.take_in(event));
         effects
@@ -995,7 +977,7 @@ impl Model {
             }
             Event::ConnectFailed(why) => {
                 self.run = RunState::Idle;
-                self.error = Some(why.clone());
+                self.messages.error = Some(why.clone());
                 self.log_line(format!("connection failed: {why}"));
             }
             Event::Beams {
@@ -1011,7 +993,7 @@ impl Model {
                     "the TCF was accepted here but not applied to the robot: {why}; set it on the pendant by hand or try again"
                 );
                 self.log_line(line.clone());
-                self.error = Some(line);
+                self.messages.error = Some(line);
             }
             Event::TcfPublished {
                 sequence,
@@ -1094,13 +1076,13 @@ impl Model {
                 }
                 let line = format!("the {} stopped: {message}", kind.describe());
                 self.log_line(line.clone());
-                self.error = Some(line);
+                self.messages.error = Some(line);
             }
             Event::LinkLost(reason) => {
                 let line =
                     format!("the link to the robot was lost: {reason}; reconnect (screen 1)");
                 self.log_line(line.clone());
-                self.error = Some(line);
+                self.messages.error = Some(line);
                 self.cell = None;
                 self.run = RunState::Idle;
                 self.robot_status = None;
@@ -1118,7 +1100,7 @@ impl Model {
                 }
                 self.jog_flange_mm = Some(flange_mm);
                 for edge in &edges {
-                    self.log.push(format!(
+                    self.messages.log.push(format!(
                         "{} beam {} at flange ({:.3}, {:.3}, {:.3}) mm",
                         edge.beam,
                         if edge.became_blocked {

@@ -105,7 +105,7 @@ impl Model {
     /// history shown is read again after a run was recorded).
     #[must_use = "the effects are what the shell must carry out"]
     pub fn on_shell_event(&mut self, event: ShellEvent, at_unix_s: i64) -> Vec<Effect> {
-        self.at_unix_s = at_unix_s;
+        self.messages.set_time(at_unix_s);
         match event {
             ShellEvent::SessionRead {
                 file,
@@ -113,7 +113,10 @@ impl Model {
                 autosave: true,
             } => match self.apply_session(&file, &source) {
                 Ok(()) => self.log_line(format!("restored the last session from {source}")),
-                Err(e) => self.error = Some(format!("the autosaved session was not restored: {e}")),
+                Err(e) => {
+                    self.messages.error =
+                        Some(format!("the autosaved session was not restored: {e}"))
+                }
             },
             ShellEvent::SessionRead {
                 file: _,
@@ -135,17 +138,19 @@ impl Model {
                 match model.apply_session(&file, &source) {
                     Ok(()) => {
                         *self = model;
-                        self.error = None;
+                        self.messages.error = None;
                         self.log_line(format!(
                             "session opened from {source}; connect to the cell to go on"
                         ));
                         self.cell = None;
                     }
-                    Err(e) => self.error = Some(format!("the session was not opened: {e}")),
+                    Err(e) => {
+                        self.messages.error = Some(format!("the session was not opened: {e}"))
+                    }
                 }
             }
             ShellEvent::SessionNotRead { why, autosave } => {
-                self.error = Some(if autosave {
+                self.messages.error = Some(if autosave {
                     format!("the autosaved session was not restored: {why}")
                 } else {
                     format!("the session was not opened: {why}")
@@ -156,11 +161,11 @@ impl Model {
                     self.unsaved = false;
                 }
                 let line = format!("{} {}", file.done(), path.display());
-                self.notice = Some(line.clone());
+                self.messages.notice = Some(line.clone());
                 self.log_line(line);
             }
             ShellEvent::NotWritten { file, why } => {
-                self.error = Some(format!("{}: {why}", file.failed()));
+                self.messages.error = Some(format!("{}: {why}", file.failed()));
             }
             ShellEvent::TraceAnalysed {
                 source,
@@ -171,7 +176,7 @@ impl Model {
                 self.opened_trace = Some(OpenedTrace { source, samples });
             }
             ShellEvent::TraceNotAnalysed(why) => {
-                self.error = Some(format!("the trace cannot be analysed: {why}"));
+                self.messages.error = Some(format!("the trace cannot be analysed: {why}"));
             }
             ShellEvent::StationsRead { source, .. } if self.is_running() => {
                 if let Some(why) = self.run_in_the_way("loading the jog stations") {
@@ -192,19 +197,20 @@ impl Model {
                 }
             }
             ShellEvent::NotRecorded { kind, why } => {
-                self.error = Some(format!("the {kind} was not recorded in the history: {why}"));
+                self.messages.error =
+                    Some(format!("the {kind} was not recorded in the history: {why}"));
             }
             ShellEvent::HistoryLoaded { source, rows } => self.history.loaded(source, rows),
             ShellEvent::HistoryNotRead(why) => {
-                self.error = Some(format!("the history cannot be read: {why}"));
+                self.messages.error = Some(format!("the history cannot be read: {why}"));
             }
             ShellEvent::HistoryNotOpened(why) => {
                 self.history
                     .loaded(format!("not readable: {why}"), Vec::new());
-                self.error = Some(format!("the history cannot be opened: {why}"));
+                self.messages.error = Some(format!("the history cannot be opened: {why}"));
             }
             ShellEvent::AutosaveFailed(why) => self.log_line(format!("autosave failed: {why}")),
-            ShellEvent::DialogFailed(why) => self.error = Some(why),
+            ShellEvent::DialogFailed(why) => self.messages.error = Some(why),
         }
         Vec::new()
     }
@@ -222,11 +228,11 @@ impl Model {
                 self.log_line(format!("jog stations A to D loaded from {source}"));
             }
             (Ok(_), CellChoice::Virtual { .. }) => {
-                self.error =
+                self.messages.error =
                     Some("jog stations are for a UR robot (choose UR robot on screen 1)".into());
             }
             (Err(why), _) => {
-                self.error = Some(format!("the jog stations were not loaded: {why}"));
+                self.messages.error = Some(format!("the jog stations were not loaded: {why}"));
             }
         }
     }

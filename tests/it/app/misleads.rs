@@ -53,7 +53,7 @@ fn act_recording(
         assert!(
             start.elapsed() < limit,
             "the run did not end: {:?}",
-            model.log
+            model.messages.log
         );
         if let Some(event) = worker.wait(Duration::from_millis(50)) {
             let effects = model.on_event(event, NOW);
@@ -92,7 +92,7 @@ fn a_lateral_pass_with_the_pin_not_vertical_is_refused_with_the_limit_the_method
         Vector3::new(flange_x, a.y - 8.0, a.z + 200.0),
     );
     turn_pin(&mut model, &worker, PinAttitude::AlongX);
-    assert!(model.error.is_none(), "{:?}", model.error);
+    assert!(model.messages.error.is_none(), "{:?}", model.messages.error);
     // Down to the beam's height beside it, then across and back.
     jog_to(&mut model, &worker, Vector3::new(flange_x, a.y - 8.0, a.z));
     model.on_intent(
@@ -115,7 +115,7 @@ fn a_lateral_pass_with_the_pin_not_vertical_is_refused_with_the_limit_the_method
     );
     let effects = model.on_intent(Intent::CaptureManualPass, NOW);
     assert!(effects.is_empty(), "{effects:?}");
-    let why = model.error.clone().expect("the pass is refused");
+    let why = model.messages.error.clone().expect("the pass is refused");
     // The cause, the figures and the limit derived from the method's budget: 0.015 mm at
     // the pin's 120 mm is 0.0072°.
     let limit_deg = (0.015_f64 / pin.length_mm).asin().to_degrees();
@@ -123,7 +123,7 @@ fn a_lateral_pass_with_the_pin_not_vertical_is_refused_with_the_limit_the_method
     assert!(why.contains(&format!("{limit_deg:.4}°")), "{why}");
     assert!(why.contains("press Pin vertical"), "{why}");
     assert!(model.manual.passes(JogPoint::A)[0].is_none());
-    model.error = None;
+    model.messages.error = None;
 
     // With the pin vertical, the same pass is taken and lies on the true beam line.
     jog_by(&mut model, &worker, [0.0, 0.0, pin.length_mm + 40.0]);
@@ -141,7 +141,7 @@ fn a_lateral_pass_with_the_pin_not_vertical_is_refused_with_the_limit_the_method
     jog_by(&mut model, &worker, [0.0, 10.0, 0.0]);
     jog_by(&mut model, &worker, [0.0, -10.0, 0.0]);
     model.on_intent(Intent::CaptureManualPass, NOW);
-    assert!(model.error.is_none(), "{:?}", model.error);
+    assert!(model.messages.error.is_none(), "{:?}", model.messages.error);
     let lateral = model.manual.passes(JogPoint::A)[0].expect("taken");
     let mid = nalgebra::center(&lateral.blocked, &lateral.clear);
     // Seen from above, the pin axis crossed the beam's centre line there.
@@ -191,8 +191,8 @@ fn a_new_frame_that_differs_asks_keep_or_replace_and_every_commissioning_is_reco
     let change = model.frame_change.clone().unwrap_or_else(|| {
         panic!(
             "asks keep or replace; error {:?}, log {:?}",
-            model.error,
-            model.log.iter().rev().take(6).collect::<Vec<_>>()
+            model.messages.error,
+            model.messages.log.iter().rev().take(6).collect::<Vec<_>>()
         )
     });
     assert!(change.difference.beyond_uncertainty());
@@ -212,6 +212,7 @@ fn a_new_frame_that_differs_asks_keep_or_replace_and_every_commissioning_is_reco
     assert!(model.on_intent(Intent::StartCalibration, NOW).is_empty());
     assert!(
         model
+            .messages
             .error
             .as_deref()
             .unwrap_or("")
@@ -293,7 +294,7 @@ fn a_remount_verdict_blocks_the_runs_until_commissioned_again_or_overridden() {
 
     // The reference waits, and says the real cause.
     assert!(model.on_intent(Intent::StartReference, NOW).is_empty());
-    let why = model.error.clone().expect("refused");
+    let why = model.messages.error.clone().expect("refused");
     assert!(why.contains("RE-MOUNT"), "{why}");
     assert!(why.contains("more than 3.0° from square"), "{why}");
     assert!(!why.contains("knocked"), "{why}");
@@ -314,7 +315,7 @@ fn a_remount_verdict_blocks_the_runs_until_commissioned_again_or_overridden() {
         Intent::StartReference,
         Duration::from_secs(60),
     );
-    assert!(model.reference.is_some(), "{:?}", model.error);
+    assert!(model.reference.is_some(), "{:?}", model.messages.error);
     assert!(
         rows.iter().any(|r| r.entry.kind == EntryKind::Reference
             && r.entry.note.contains("RE-MOUNT verdict was overridden")),
@@ -347,7 +348,7 @@ fn nothing_replaces_what_a_running_run_belongs_to() {
 
     let effects = model.on_intent(Intent::OpenSession, NOW);
     assert!(effects.is_empty(), "a dialog was asked for: {effects:?}");
-    let why = model.error.clone().expect("refused");
+    let why = model.messages.error.clone().expect("refused");
     assert!(
         why.contains("sensor commissioning is running") && why.contains("STOP"),
         "{why}"
@@ -367,12 +368,13 @@ fn nothing_replaces_what_a_running_run_belongs_to() {
     assert!(model.is_running());
     assert!(
         model
+            .messages
             .error
             .as_deref()
             .unwrap_or("")
             .contains("other.tcfcal.json was not opened"),
         "{:?}",
-        model.error
+        model.messages.error
     );
     // The names the run is recorded under stay.
     let mut renamed = model.identifiers.clone();
@@ -464,9 +466,9 @@ fn verdicts_judge_the_tcf_the_robot_holds_not_one_only_accepted() {
         "accepted, not applied"
     );
     assert!(
-        model.log.iter().any(|l| l.contains("still uses")),
+        model.messages.log.iter().any(|l| l.contains("still uses")),
         "{:?}",
-        model.log
+        model.messages.log
     );
 
     // The next check of the same tool judges the TCF the robot holds (the applied one,

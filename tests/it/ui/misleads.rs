@@ -121,7 +121,7 @@ fn the_trainers_pulled_cable_is_in_the_fault_panel() {
         std::thread::sleep(Duration::from_millis(5));
     }
     let model = &harness.state().model;
-    let error = model.error.clone().unwrap_or_default();
+    let error = model.messages.error.clone().unwrap_or_default();
     assert!(error.contains("the cable was pulled"), "{error}");
     assert!(
         model.cell.is_none(),
