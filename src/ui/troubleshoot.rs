@@ -15,7 +15,7 @@ pub fn view(ui: &mut Ui, model: &Model, intents: &mut Vec<Intent>) {
     beam_leds(ui, model);
     // One run at a time, named: an opened trace's signals with its analysis, else the last
     // run's.
-    if let Some(opened) = &model.opened_trace {
+    if let Some(opened) = &model.troubleshoot.opened_trace {
         ui.horizontal(|ui| {
             ui.label(
                 RichText::new(format!(
@@ -56,7 +56,7 @@ pub fn view(ui: &mut Ui, model: &Model, intents: &mut Vec<Intent>) {
         );
     }
     ui.horizontal(|ui| {
-        let has_trace = model.last_trace.is_some();
+        let has_trace = model.troubleshoot.last_trace.is_some();
         if ui
             .add_enabled(has_trace, egui::Button::new("Analyse the last run again"))
             .clicked()
@@ -73,7 +73,7 @@ pub fn view(ui: &mut Ui, model: &Model, intents: &mut Vec<Intent>) {
             intents.push(Intent::OpenTrace);
         }
     });
-    if let Some(analysis) = &model.trace_analysis {
+    if let Some(analysis) = &model.troubleshoot.analysis {
         ui.monospace(analysis);
     }
     ui.separator();

@@ -753,7 +753,7 @@ fn the_job_on_the_virtual_cell_through_the_model() {
     assert!(model.last.is_none());
     // The failed check left its trace for troubleshooting, but the report does not print its
     // signals beside the reference it does not belong to.
-    assert!(model.last_trace.is_some());
+    assert!(model.troubleshoot.last_trace.is_some());
     assert!(model.report_trace().is_none());
     // Its signals stay, marked as the check's (the Calibrate screen shows only those).
     assert_eq!(
@@ -1254,7 +1254,7 @@ fn an_automatic_sweep_that_would_hit_a_smaller_housing_ends_before_the_move() {
     assert!(model.commissioned.is_none());
     // Nothing moved: the planned sweep was checked against the housing before the first
     // motion, so the run has no trace and nothing was recorded.
-    assert!(model.last_trace.is_none(), "a run went ahead");
+    assert!(model.troubleshoot.last_trace.is_none(), "a run went ahead");
     let _ = (truth, pin);
 }
 

@@ -258,7 +258,8 @@ fn the_whole_job_through_the_window() {
     let analysis = harness
         .state()
         .model
-        .trace_analysis
+        .troubleshoot
+        .analysis
         .clone()
         .unwrap_or_default();
     assert!(analysis.contains("run.trace.json"), "{analysis}");
@@ -285,8 +286,8 @@ fn the_whole_job_through_the_window() {
     assert!(harness.query_by_label_contains("Last run:").is_none());
     harness.get_by_label("Back to the last run").click();
     harness.run();
-    assert!(harness.state().model.opened_trace.is_none());
-    assert!(harness.state().model.trace_analysis.is_none());
+    assert!(harness.state().model.troubleshoot.opened_trace.is_none());
+    assert!(harness.state().model.troubleshoot.analysis.is_none());
     assert!(
         harness
             .query_by_label_contains("Last run: calibration")
@@ -302,9 +303,9 @@ fn the_whole_job_through_the_window() {
     let (analysis_before, last_before, trace_before) = {
         let m = &harness.state().model;
         (
-            m.trace_analysis.clone(),
+            m.troubleshoot.analysis.clone(),
             m.last.as_ref().map(|l| l.report.clone()),
-            m.last_trace.clone(),
+            m.troubleshoot.last_trace.clone(),
         )
     };
     harness
@@ -316,9 +317,9 @@ fn the_whole_job_through_the_window() {
         let error = m.messages.error.clone().unwrap_or_default();
         assert!(error.contains("cannot be analysed"), "{error}");
         assert!(error.contains("cut.trace.json"), "{error}");
-        assert_eq!(m.trace_analysis, analysis_before);
+        assert_eq!(m.troubleshoot.analysis, analysis_before);
         assert_eq!(m.last.as_ref().map(|l| l.report.clone()), last_before);
-        assert_eq!(m.last_trace, trace_before);
+        assert_eq!(m.troubleshoot.last_trace, trace_before);
     }
     assert_eq!(
         std::fs::read(&cut).expect("still there").len(),
@@ -740,7 +741,7 @@ fn runs_are_recorded_and_the_history_opens_a_trace() {
     let model = &harness.state().model;
     assert!(model.messages.error.is_none(), "{:?}", model.messages.error);
     assert_eq!(model.screen, Screen::Troubleshoot);
-    let analysis = model.trace_analysis.clone().unwrap_or_default();
+    let analysis = model.troubleshoot.analysis.clone().unwrap_or_default();
     assert!(analysis.contains(&name), "{analysis}");
     assert!(
         analysis.contains(&last.report.tcf.urscript),

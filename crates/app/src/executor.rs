@@ -81,7 +81,7 @@ impl Executor {
                     })
             }
             WrittenFile::Trace => {
-                let trace = model.last_trace.as_ref()?;
+                let trace = model.troubleshoot.last_trace.as_ref()?;
                 trace.write(&path).map_err(WriteError::from)
             }
             WrittenFile::Report => self.write_report(&path, model),

@@ -113,7 +113,7 @@ impl Model {
         }
         vec![Effect::Record(Box::new(Record {
             entry,
-            trace: self.last_trace.clone(),
+            trace: self.troubleshoot.last_trace.clone(),
         }))]
     }
 

@@ -120,12 +120,11 @@ impl Model {
             },
             Intent::OpenTrace => vec![Effect::OpenTraceDialog],
             Intent::CloseOpenedTrace => {
-                self.opened_trace = None;
-                self.trace_analysis = None;
+                self.troubleshoot.close_opened();
                 Vec::new()
             }
             Intent::SaveLastTrace => {
-                if self.last_trace.is_none() {
+                if self.troubleshoot.last_trace.is_none() {
                     return self.refuse("there is no run to save yet");
                 }
                 vec![Effect::SaveTraceDialog]
@@ -553,21 +552,10 @@ impl Model {
     }
 
     fn analyse_last_run(&mut self) -> Vec<Effect> {
-        let Some(trace) = &self.last_trace else {
-            return self.refuse("there is no run to analyse yet");
-        };
-        // The analysis is of the last run, whose live plot Troubleshoot then shows.
-        self.opened_trace = None;
-        self.trace_analysis = Some(
-            match crate::workflow::trace_analysis::analyze_trace(
-                trace,
-                crate::workflow::trace_analysis::AnalysisOutput::Table,
-            ) {
-                Ok(text) => format!("the last run, analysed again offline:\n{text}"),
-                Err(why) => format!("the last run, analysed again offline: {why}"),
-            },
-        );
-        Vec::new()
+        match self.troubleshoot.analyse_last_run() {
+            Ok(()) => Vec::new(),
+            Err(why) => self.refuse(&why),
+        }
     }
 
     /// Takes the jog edges of the current manual pass as its sweep (`procedure::jog`

@@ -23,6 +23,7 @@ mod outcomes;
 mod screen;
 pub mod sensor_view;
 pub mod session;
+pub mod troubleshoot;
 mod vocabulary;
 pub mod worker;
 
@@ -48,6 +49,7 @@ pub use history::{HistoryRow, HistoryScreen, Record};
 pub use messages::Messages;
 pub use outcomes::{ShellEvent, WrittenFile};
 pub use screen::Screen;
+pub use troubleshoot::{OpenedTrace, TroubleshootScreen};
 pub use vocabulary::{Command, Event, RobotCommissioning, RobotStatus};
 pub use worker::{Worker, WorkerGone};
 
@@ -150,13 +152,6 @@ pub enum FrameChoice {
     /// Use the new frame: the sensor was moved or re-aligned; the reference and the results
     /// measured in the old one are dropped.
     Replace,
-}
-
-/// A saved trace opened for troubleshooting: where it came from and its samples.
-#[derive(Debug, Clone, PartialEq)]
-pub struct OpenedTrace {
-    pub source: String,
-    pub samples: Vec<LiveSample>,
 }
 
 /// Where the technician turns the pin for a manual pass.
@@ -464,10 +459,6 @@ pub struct Model {
     pub messages: Messages,
     /// Whether something changed since the session was last saved or opened.
     pub unsaved: bool,
-    /// The last opened trace's analysis (or the last run's, analysed again), as text.
-    pub trace_analysis: Option<String>,
-    /// The trace opened on the Troubleshoot screen, drawn there instead of the last run.
-    pub opened_trace: Option<OpenedTrace>,
     /// Manual mode: the jog step, where the flange is, the beam edges found while jogging.
     pub jog_step_mm: f64,
     pub jog_flange_mm: Option<[f64; 3]>,
@@ -475,8 +466,6 @@ pub struct Model {
     /// views draw it.
     pub pin_on_flange: bool,
     pub jog_edges: Vec<JogEdge>,
-    /// The trace of the last run, for troubleshooting.
-    pub last_trace: Option<Box<crate::files::trace::TraceFile>>,
     /// The robot's live state while connected (mode, safety, flange, sample rate).
     pub robot_status: Option<RobotStatus>,
     /// A run waiting for the technician's tool change ("Continue").
@@ -492,6 +481,8 @@ pub struct Model {
     /// Manual commissioning: the captured passes of A, B, C, D.
     pub manual: ManualCapture,
     pub history: HistoryScreen,
+    /// Screen 6: the last run's trace, an opened one, their analysis.
+    pub troubleshoot: TroubleshootScreen,
 }
 
 impl Default for Model {
@@ -522,9 +513,6 @@ impl Model {
             training: false,
             messages: Messages::default(),
             unsaved: false,
-            trace_analysis: None,
-            opened_trace: None,
-            last_trace: None,
             jog_step_mm: 1.0,
             jog_flange_mm: None,
             pin_on_flange: false,
@@ -537,6 +525,7 @@ impl Model {
             remount_overridden: false,
             manual: ManualCapture::default(),
             history: HistoryScreen::default(),
+            troubleshoot: TroubleshootScreen::default(),
         }
     }
 
@@ -813,7 +802,7 @@ impl Model {
             .map(|l| &l.report)
             .or(self.opened_result.as_ref())
             .or(self.reference.as_ref().map(|r| &r.report))?;
-        let trace = self.last_trace.as_deref()?;
+        let trace = self.troubleshoot.last_trace.as_deref()?;
         let shown = serde_json::to_value(shown).ok()?;
         (trace.result.as_ref() == Some(&shown)).then(|| trace.clone())
     }
@@ -907,8 +896,7 @@ impl Model {
         };
         self.messages.error = None;
         // Troubleshoot shows the new run, not an older trace's signals and analysis beside it.
-        self.opened_trace = None;
-        self.trace_analysis = None;
+        self.troubleshoot.close_opened();
         // A calibration or check shows only its own result: should it fail, no older green
         // panel stays under its error.
         if matches!(kind, RunKind::Calibration(k) if k != CalibrationKind::Reference) {
@@ -946,7 +934,11 @@ impl Model {
         // The virtual cell's technician puts the tool back; on a robot the pin stays until
         // the reference's tool-change prompt.
         self.pin_on_flange = self.on_robot();
-        let record = self.commissioning_record(result, "automatic sweep", self.last_trace.clone());
+        let record = self.commissioning_record(
+            result,
+            "automatic sweep",
+            self.troubleshoot.last_trace.clone(),
+        );
         let commissioned = Commissioned::from_result(result, self.measured_now());
         self.offer_commissioned(commissioned, "automatic sweep", record)
     }
@@ -1115,7 +1107,7 @@ impl Model {
                 }
                 self.jog_edges.extend(edges);
             }
-            Event::Trace(trace) => self.last_trace = Some(trace),
+            Event::Trace(trace) => self.troubleshoot.last_trace = Some(trace),
             // Kept by the shell (`record_effects`).
             Event::Record(_) => {}
             Event::Log(line) => self.log_line(line),

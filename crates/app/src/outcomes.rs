@@ -4,7 +4,7 @@
 
 use std::path::PathBuf;
 
-use super::{CellChoice, Effect, HistoryRow, Model, OpenedTrace};
+use super::{CellChoice, Effect, HistoryRow, Model};
 use crate::files::FileError;
 use crate::procedure::JogStation;
 use tcfcal_job::session::SessionFile;
@@ -172,8 +172,7 @@ impl Model {
                 text,
                 samples,
             } => {
-                self.trace_analysis = Some(format!("{source}\n{text}"));
-                self.opened_trace = Some(OpenedTrace { source, samples });
+                self.troubleshoot.opened(source, text, samples);
             }
             ShellEvent::TraceNotAnalysed(why) => {
                 self.messages.error = Some(format!("the trace cannot be analysed: {why}"));
