@@ -14,19 +14,19 @@ pub fn view(ui: &mut Ui, model: &Model, intents: &mut Vec<Intent>) {
         "The dashed path below is what the robot will do. Nothing moves until you press Start.",
     );
     ui.horizontal(|ui| {
-        let mut kind = model.calibration_kind;
+        let mut kind = model.calibrate.kind;
         ui.radio_value(&mut kind, CalibrationKind::Full, "Full calibration");
         ui.radio_value(&mut kind, CalibrationKind::Check, "Check (fewest motions)");
-        if kind != model.calibration_kind {
+        if kind != model.calibrate.kind {
             intents.push(Intent::SetCalibrationKind(kind));
         }
     });
-    let ready = model.reference.is_some() && !model.is_running();
+    let ready = model.calibrate.reference.is_some() && !model.is_running();
     ui.horizontal(|ui| {
         if start_button(ui, ready, "Start").clicked() {
             intents.push(Intent::StartCalibration);
         }
-        if model.reference.is_none() {
+        if model.calibrate.reference.is_none() {
             ui.label("Calibrate the reference tool first (screen 4).");
         }
         if let Some(f) = model.faults.tool {
@@ -36,7 +36,7 @@ pub fn view(ui: &mut Ui, model: &Model, intents: &mut Vec<Intent>) {
             ));
         }
     });
-    if let Some(r) = &model.reference {
+    if let Some(r) = &model.calibrate.reference {
         ui.label(format!(
             "Against the reference of {}.",
             r.measured_for.describe_tool()
@@ -70,10 +70,10 @@ pub fn view(ui: &mut Ui, model: &Model, intents: &mut Vec<Intent>) {
     if is_running {
         progress_list(ui, model);
     }
-    if let Some(last) = &model.last {
+    if let Some(last) = &model.calibrate.last {
         ui.separator();
         result_panel(ui, model, last, intents);
-    } else if let Some(opened) = &model.opened_result {
+    } else if let Some(opened) = &model.calibrate.opened_result {
         ui.separator();
         opened_result_panel(ui, model, opened);
     }
@@ -93,7 +93,7 @@ fn robot_tcf_lines(ui: &mut Ui, model: &Model) {
         ));
     }
     // With a result shown, its panel says it beside the verdict.
-    if model.last.is_none() && model.opened_result.is_none() {
+    if model.calibrate.last.is_none() && model.calibrate.opened_result.is_none() {
         not_applied_line(ui, model);
     }
 }
@@ -199,6 +199,7 @@ fn result_panel(
 ) {
     let r = &last.report;
     let published = model
+        .calibrate
         .published
         .as_ref()
         .filter(|p| crate::app::same_tcf(&p.tcf, &last.result.flange_from_tool));

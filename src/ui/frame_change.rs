@@ -49,7 +49,7 @@ pub fn dialog(ctx: &egui::Context, model: &Model, intents: &mut Vec<Intent>) {
         ui.label(
             "Replace it only if the sensor was moved or re-aligned since: the reference and the results measured in the frame in use are then dropped. If nothing was moved, the new capture is probably wrong (a pass with the pin tilted, a point on the wrong beam): keep the frame in use and capture again.",
         );
-        if model.reference.is_some() {
+        if model.calibrate.reference.is_some() {
             ui.label(
                 RichText::new("Replacing it drops the reference tool (screen 4).")
                     .color(Color32::from_rgb(200, 120, 20)),

@@ -90,7 +90,7 @@ pub fn view(ui: &mut Ui, model: &Model, intents: &mut Vec<Intent>) {
                 t.max_correctable_deg, t.max_skew_mm
             ));
         });
-    let mut oblique = model.settings.oblique_correction;
+    let mut oblique = model.calibrate.settings.oblique_correction;
     if ui
         .checkbox(
             &mut oblique,
@@ -100,7 +100,7 @@ pub fn view(ui: &mut Ui, model: &Model, intents: &mut Vec<Intent>) {
     {
         intents.push(Intent::SetObliqueCorrection(oblique));
     }
-    if !model.settings.oblique_correction {
+    if !model.calibrate.settings.oblique_correction {
         ui.label(
             RichText::new("Off: the next calibrations read distances as coordinates and err by ΔE (for training; keep it on for real work).")
                 .color(Color32::from_rgb(220, 150, 0)),

@@ -300,6 +300,7 @@ pub fn beam_plane(
     // Strong text colour: white on the dark theme, black on the light one.
     let centre_color = ui.visuals().strong_text_color();
     let centres = model
+        .calibrate
         .last
         .as_ref()
         .map(|f| series::fitted_centres(&f.report))

@@ -32,7 +32,7 @@ pub fn view(ui: &mut Ui, model: &Model, intents: &mut Vec<Intent>) {
             model.training,
         );
     }
-    if let Some(r) = &model.reference {
+    if let Some(r) = &model.calibrate.reference {
         ui.separator();
         ui.label(RichText::new("Reference stored").strong());
         measured_for(

@@ -711,7 +711,11 @@ fn the_job_on_the_virtual_cell_through_the_model() {
         Intent::StartReference,
         Duration::from_secs(60),
     );
-    assert!(model.reference.is_some(), "{:?}", model.messages.error);
+    assert!(
+        model.calibrate.reference.is_some(),
+        "{:?}",
+        model.messages.error
+    );
     assert!(!model.preview().is_empty());
 
     let fault = ToolFault {
@@ -727,13 +731,16 @@ fn the_job_on_the_virtual_cell_through_the_model() {
         Intent::StartCalibration,
         Duration::from_secs(60),
     );
-    let last = model.last.clone().expect("a result");
+    let last = model.calibrate.last.clone().expect("a result");
     let error = last.error_against_truth().expect("truth");
     assert!(error.position_mm < 0.1, "{error:?}");
     assert!(error.axis_deg < 0.2, "{error:?}");
 
     model.on_intent(Intent::AcceptResult, NOW);
-    assert_eq!(model.accepted_tcf, Some(last.result.flange_from_tool));
+    assert_eq!(
+        model.calibrate.accepted_tcf,
+        Some(last.result.flange_from_tool)
+    );
     // The report prints this calibration's own trace.
     let printed = model.report_trace().expect("the calibration's trace");
     assert_eq!(
@@ -745,12 +752,15 @@ fn the_job_on_the_virtual_cell_through_the_model() {
     let effects = model.on_intent(Intent::SetDirtyLens([true, false]), NOW);
     carry_out(&mut model, &worker, effects);
     let effects = model.on_intent(Intent::StartCalibration, NOW);
-    assert!(model.last.is_none(), "the old result is still shown");
+    assert!(
+        model.calibrate.last.is_none(),
+        "the old result is still shown"
+    );
     carry_out(&mut model, &worker, effects);
     settle(&mut model, &worker, Duration::from_secs(60));
     let error = model.messages.error.clone().unwrap_or_default();
     assert!(error.contains("clean the lenses"), "{error}");
-    assert!(model.last.is_none());
+    assert!(model.calibrate.last.is_none());
     // The failed check left its trace for troubleshooting, but the report does not print its
     // signals beside the reference it does not belong to.
     assert!(model.troubleshoot.last_trace.is_some());
@@ -868,7 +878,7 @@ fn settings_change_the_model_without_effects() {
             .on_intent(Intent::SetCalibrationKind(CalibrationKind::Check), NOW)
             .is_empty()
     );
-    assert_eq!(model.calibration_kind, CalibrationKind::Check);
+    assert_eq!(model.calibrate.kind, CalibrationKind::Check);
     assert!(model.on_intent(Intent::SetTraining(true), NOW).is_empty());
     assert!(model.training);
     let fault = ToolFault {
@@ -1743,6 +1753,7 @@ fn the_preview_is_the_path_the_robot_then_takes_for_a_tilted_and_an_offset_tcf()
         act(&mut model, &worker, intent, Duration::from_secs(60));
     }
     let reference = model
+        .calibrate
         .reference
         .as_ref()
         .unwrap_or_else(|| panic!("no reference: {:?}", model.messages.error))
@@ -1751,7 +1762,7 @@ fn the_preview_is_the_path_the_robot_then_takes_for_a_tilted_and_an_offset_tcf()
     let offset = Isometry3::translation(2.0, -1.5, 0.0) * reference;
     for (what, tcf) in [("tilted 2°", tilted), ("offset 2.5 mm", offset)] {
         // The robot's program holds it (as after Apply): the circles are planned for it.
-        model.published = Some(Publication {
+        model.calibrate.published = Some(Publication {
             tcf,
             sequence: 1,
             read_back: true,
@@ -1844,7 +1855,11 @@ fn commissioned_with_reference(choice: CellChoice) -> (Model, Worker) {
         Intent::StartReference,
         Duration::from_secs(60),
     );
-    assert!(model.reference.is_some(), "{:?}", model.messages.error);
+    assert!(
+        model.calibrate.reference.is_some(),
+        "{:?}",
+        model.messages.error
+    );
     (model, worker)
 }
 
@@ -1854,7 +1869,13 @@ fn commissioned_with_reference(choice: CellChoice) -> (Model, Worker) {
 #[test]
 fn a_renamed_tool_asks_whether_to_keep_or_drop_its_reference() {
     let (mut model, worker) = commissioned_with_reference(fast_cell());
-    let reference_for = model.reference.as_ref().unwrap().measured_for.clone();
+    let reference_for = model
+        .calibrate
+        .reference
+        .as_ref()
+        .unwrap()
+        .measured_for
+        .clone();
     assert_eq!(reference_for.tool, "nozzle G2");
     assert_eq!(reference_for.site, "the virtual cell ideal, seed 3");
     assert!(!model.screen_measured_elsewhere(Screen::Reference));
@@ -1886,7 +1907,7 @@ fn a_renamed_tool_asks_whether_to_keep_or_drop_its_reference() {
             .on_intent(Intent::AnswerMeasuredElsewhere(KeepOrDrop::Drop), NOW)
             .is_empty()
     );
-    assert!(dropping.reference.is_none());
+    assert!(dropping.calibrate.reference.is_none());
     assert!(dropping.commissioned.is_some(), "the sensor frame stays");
     assert!(dropping.on_intent(Intent::StartCalibration, NOW).is_empty());
     assert!(dropping.measured_elsewhere.is_none());
@@ -1908,7 +1929,7 @@ fn a_renamed_tool_asks_whether_to_keep_or_drop_its_reference() {
             .on_intent(Intent::AnswerMeasuredElsewhere(KeepOrDrop::Cancel), NOW)
             .is_empty()
     );
-    assert!(model.reference.is_some() && model.measured_elsewhere.is_none());
+    assert!(model.calibrate.reference.is_some() && model.measured_elsewhere.is_none());
     assert!(model.on_intent(Intent::StartCalibration, NOW).is_empty());
     let effects = model.on_intent(Intent::AnswerMeasuredElsewhere(KeepOrDrop::Keep), NOW);
     assert!(
@@ -1919,12 +1940,18 @@ fn a_renamed_tool_asks_whether_to_keep_or_drop_its_reference() {
         "{effects:?}"
     );
     assert_eq!(
-        model.reference.as_ref().unwrap().measured_for.tool,
+        model
+            .calibrate
+            .reference
+            .as_ref()
+            .unwrap()
+            .measured_for
+            .tool,
         "nozzle G3"
     );
     carry_out(&mut model, &worker, effects);
     settle(&mut model, &worker, Duration::from_secs(60));
-    assert!(model.last.is_some(), "{:?}", model.messages.error);
+    assert!(model.calibrate.last.is_some(), "{:?}", model.messages.error);
     assert!(!model.screen_measured_elsewhere(Screen::Reference));
 }
 
@@ -1966,7 +1993,7 @@ fn connecting_to_another_cell_asks_about_the_sensor_frame() {
     assert!(model.screen_measured_elsewhere(Screen::Commissioning));
     model.on_intent(Intent::AnswerMeasuredElsewhere(KeepOrDrop::Drop), NOW);
     assert!(model.commissioned.is_none());
-    assert!(model.reference.is_none());
+    assert!(model.calibrate.reference.is_none());
     assert_eq!(
         model.next_step(),
         "Mount the pin and commission the sensor (points A to D)."
@@ -1995,7 +2022,7 @@ fn a_session_keeps_what_its_frame_and_reference_were_measured_for() {
     old.reference.as_mut().unwrap().measured_for = None;
     let mut opened = Model::new();
     opened.apply_session(&old, "old.json").expect("opens");
-    let bound = &opened.reference.as_ref().unwrap().measured_for;
+    let bound = &opened.calibrate.reference.as_ref().unwrap().measured_for;
     assert_eq!(
         (
             bound.sensor.as_str(),
@@ -2022,7 +2049,7 @@ fn a_sensor_knocked_after_commissioning_is_named_as_the_likely_cause() {
         Intent::StartCalibration,
         Duration::from_secs(60),
     );
-    assert!(model.last.is_none(), "a result was given");
+    assert!(model.calibrate.last.is_none(), "a result was given");
     let error = model.messages.error.clone().unwrap_or_default();
     let at = |what: &str| {
         error

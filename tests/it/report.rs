@@ -77,15 +77,15 @@ fn job() -> &'static Job {
             &cell.commissioning,
             model.measured_now(),
         ));
-        model.reference = Some(ReferenceTool {
+        model.calibrate.reference = Some(ReferenceTool {
             flange_from_tool: reference,
             tip_detection_height_mm: cell.reference.tip_detection_height_mm,
             report: CalibrationReport::new(&cell.reference),
             measured_for: model.measured_now(),
         });
-        model.settings = cell.settings;
+        model.calibrate.settings = cell.settings;
         let recalibrated = result.flange_from_tool;
-        model.last = Some(Finished {
+        model.calibrate.last = Some(Finished {
             result,
             report: report.clone(),
             truth: Some(run.truth),

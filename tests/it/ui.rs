@@ -160,7 +160,7 @@ fn the_whole_job_through_the_window() {
     go_to(&mut harness, "4 Reference tool");
     harness.get_by_label("Start reference calibration").click();
     wait_until(&mut harness, Duration::from_secs(60), |app| {
-        app.model.reference.is_some()
+        app.model.calibrate.reference.is_some()
     });
     assert!(harness.query_by_label("Reference stored").is_some());
 
@@ -177,9 +177,15 @@ fn the_whole_job_through_the_window() {
     assert!(!harness.state().model.preview().is_empty());
     harness.get_by_label("Start").click();
     wait_until(&mut harness, Duration::from_secs(60), |app| {
-        app.model.last.is_some()
+        app.model.calibrate.last.is_some()
     });
-    let last = harness.state().model.last.clone().expect("a result");
+    let last = harness
+        .state()
+        .model
+        .calibrate
+        .last
+        .clone()
+        .expect("a result");
     let error = last
         .error_against_truth()
         .expect("the truth of the virtual cell");
@@ -210,7 +216,7 @@ fn the_whole_job_through_the_window() {
     assert!(harness.query_by_label_contains(before).is_some());
     // The verdict carries its figures: the change from the robot's TCF and the tolerance.
     let change = last.result.change_from_current;
-    let tolerance_mm = harness.state().model.settings.tolerance_mm;
+    let tolerance_mm = harness.state().model.calibrate.settings.tolerance_mm;
     let figures = format!(
         "change from the robot's TCF {:.3} mm {} {:.3} mm",
         change.position_mm,
@@ -228,7 +234,7 @@ fn the_whole_job_through_the_window() {
     harness.get_by_label("Accept as new TCF").click();
     harness.run();
     assert_eq!(
-        harness.state().model.accepted_tcf,
+        harness.state().model.calibrate.accepted_tcf,
         Some(last.result.flange_from_tool)
     );
     // The headline says it was accepted, no longer what to do.
@@ -304,7 +310,7 @@ fn the_whole_job_through_the_window() {
         let m = &harness.state().model;
         (
             m.troubleshoot.analysis.clone(),
-            m.last.as_ref().map(|l| l.report.clone()),
+            m.calibrate.last.as_ref().map(|l| l.report.clone()),
             m.troubleshoot.last_trace.clone(),
         )
     };
@@ -318,7 +324,10 @@ fn the_whole_job_through_the_window() {
         assert!(error.contains("cannot be analysed"), "{error}");
         assert!(error.contains("cut.trace.json"), "{error}");
         assert_eq!(m.troubleshoot.analysis, analysis_before);
-        assert_eq!(m.last.as_ref().map(|l| l.report.clone()), last_before);
+        assert_eq!(
+            m.calibrate.last.as_ref().map(|l| l.report.clone()),
+            last_before
+        );
         assert_eq!(m.troubleshoot.last_trace, trace_before);
     }
     assert_eq!(
@@ -344,8 +353,8 @@ fn the_whole_job_through_the_window() {
     let model = &reopened.state().model;
     assert!(model.messages.error.is_none(), "{:?}", model.messages.error);
     assert!(model.commissioned.is_some());
-    assert!(model.reference.is_some());
-    let reopened_tcf = model.accepted_tcf.expect("the accepted TCF");
+    assert!(model.calibrate.reference.is_some());
+    let reopened_tcf = model.calibrate.accepted_tcf.expect("the accepted TCF");
     let change =
         tcfcal::geometry::TcfDeviation::between(&reopened_tcf, &last.result.flange_from_tool);
     assert!(
@@ -354,7 +363,7 @@ fn the_whole_job_through_the_window() {
     );
     // The opened session shows its last result (as the user guide says), marked as not
     // measured now, and saving it again keeps it (it was dropped on open).
-    assert_eq!(model.opened_result.as_ref(), Some(&last.report));
+    assert_eq!(model.calibrate.opened_result.as_ref(), Some(&last.report));
     go_to(&mut reopened, "5 Calibrate / Check");
     assert!(
         reopened
@@ -566,9 +575,15 @@ fn the_job_on_a_ur_robot_through_the_window() {
         controller.mount(Mounted::Tool)
     });
     wait_until(&mut harness, Duration::from_secs(180), |app| {
-        app.model.reference.is_some()
+        app.model.calibrate.reference.is_some()
     });
-    let reference = harness.state().model.reference.clone().expect("reference");
+    let reference = harness
+        .state()
+        .model
+        .calibrate
+        .reference
+        .clone()
+        .expect("reference");
     let error = TcfDeviation::between(&reference.flange_from_tool, &truth.flange_from_tool_good);
     eprintln!("reference over UR: {error:?}");
     assert!(
@@ -589,12 +604,18 @@ fn the_job_on_a_ur_robot_through_the_window() {
         }))
     });
     wait_until(&mut harness, Duration::from_secs(180), |app| {
-        app.model.last.is_some()
+        app.model.calibrate.last.is_some()
     });
     let bent = controller
         .ground_truth_for_tests_and_training()
         .flange_from_tool;
-    let last = harness.state().model.last.clone().expect("a result");
+    let last = harness
+        .state()
+        .model
+        .calibrate
+        .last
+        .clone()
+        .expect("a result");
     assert!(last.truth.is_none(), "a robot has no ground truth");
     let error = TcfDeviation::between(&last.result.flange_from_tool, &bent);
     eprintln!("bent tool over UR: {error:?}");
@@ -614,7 +635,7 @@ fn the_job_on_a_ur_robot_through_the_window() {
         std::thread::sleep(Duration::from_millis(5));
     }
     assert_eq!(
-        harness.state().model.accepted_tcf,
+        harness.state().model.calibrate.accepted_tcf,
         Some(last.result.flange_from_tool)
     );
     // The screen says what Apply did, as the controller reported it back (issue 21).
@@ -686,7 +707,13 @@ fn runs_are_recorded_and_the_history_opens_a_trace() {
             !app.model.is_running()
         });
     }
-    let last = harness.state().model.last.clone().expect("a calibration");
+    let last = harness
+        .state()
+        .model
+        .calibrate
+        .last
+        .clone()
+        .expect("a calibration");
 
     // Read independently of the app: three runs of the tool, the figures the app showed.
     let rows = tcfcal::history::HistoryDb::open(&db)
@@ -704,7 +731,13 @@ fn runs_are_recorded_and_the_history_opens_a_trace() {
         Some(last.report.deviation_from_reference.position_mm)
     );
     assert_eq!(rows[2].flange_from_tool, Some(last.result.flange_from_tool));
-    let reference = harness.state().model.reference.clone().expect("reference");
+    let reference = harness
+        .state()
+        .model
+        .calibrate
+        .reference
+        .clone()
+        .expect("reference");
     assert_eq!(rows[1].flange_from_tool, Some(reference.flange_from_tool));
     assert!(
         rows.iter()
@@ -1035,7 +1068,7 @@ fn a_renamed_tool_asks_keep_or_drop_before_the_next_run() {
     go_to(&mut harness, "4 Reference tool");
     harness.get_by_label("Start reference calibration").click();
     wait_until(&mut harness, Duration::from_secs(60), |app| {
-        app.model.reference.is_some()
+        app.model.calibrate.reference.is_some()
     });
     assert!(harness.query_by_label("4 Reference tool  (done)").is_some());
 
@@ -1079,7 +1112,7 @@ fn a_renamed_tool_asks_keep_or_drop_before_the_next_run() {
     harness.get_by_label("Drop them").click();
     harness.run();
     let model = &harness.state().model;
-    assert!(model.reference.is_none() && model.commissioned.is_some());
+    assert!(model.calibrate.reference.is_none() && model.commissioned.is_some());
     assert!(model.measured_elsewhere.is_none() && !model.is_running());
     assert!(
         harness

@@ -72,7 +72,7 @@ impl Executor {
         let written = match file {
             WrittenFile::Session => model.session_file().write(&path).map_err(WriteError::from),
             WrittenFile::Result => {
-                let last = model.last.as_ref()?;
+                let last = model.calibrate.last.as_ref()?;
                 serde_json::to_string_pretty(&last.report)
                     .map_err(WriteError::from)
                     .and_then(|text| {

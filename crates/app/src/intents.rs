@@ -36,7 +36,7 @@ impl Model {
             // Runs.
             Intent::StartCommissioning => self.start_commissioning(),
             Intent::StartReference => self.start_calibration(CalibrationKind::Reference),
-            Intent::StartCalibration => self.start_calibration(self.calibration_kind),
+            Intent::StartCalibration => self.start_calibration(self.calibrate.kind),
             Intent::Stop => self.stop(),
             Intent::ConfirmToolChange => self.confirm_tool_change(),
             Intent::CancelToolChange => {
@@ -92,7 +92,7 @@ impl Model {
             }
             // Settings.
             Intent::SetCalibrationKind(kind) => {
-                self.calibration_kind = kind;
+                self.calibrate.kind = kind;
                 Vec::new()
             }
             Intent::SetTraining(on) => {
@@ -100,7 +100,7 @@ impl Model {
                 Vec::new()
             }
             Intent::SetObliqueCorrection(on) => {
-                self.settings.oblique_correction = on;
+                self.calibrate.settings.oblique_correction = on;
                 self.unsaved = true;
                 Vec::new()
             }
@@ -132,7 +132,7 @@ impl Model {
             // An incomplete session still gives a report: it says what is missing.
             Intent::MakeReport => vec![Effect::ReportDialog],
             Intent::ExportResult => {
-                if self.last.is_none() {
+                if self.calibrate.last.is_none() {
                     return self.refuse("there is no result to export");
                 }
                 vec![Effect::ExportResultDialog]
@@ -362,7 +362,7 @@ impl Model {
                 if let Some(c) = &mut self.commissioned {
                     c.measured_for = now.clone();
                 }
-                if let Some(r) = &mut self.reference {
+                if let Some(r) = &mut self.calibrate.reference {
                     r.measured_for = now.clone();
                 }
                 self.unsaved = true;
@@ -383,17 +383,17 @@ impl Model {
                 if sensor_elsewhere {
                     // The reference and results were measured in the dropped frame.
                     self.commissioned = None;
-                    self.reference = None;
+                    self.calibrate.reference = None;
                     self.log_line("dropped the sensor frame and the reference: commission the sensor here (screen 2)");
                 } else {
-                    self.reference = None;
+                    self.calibrate.reference = None;
                     self.log_line(format!(
                         "dropped the reference: calibrate the reference of {} (screen 4)",
                         now.describe_tool()
                     ));
                 }
-                self.last = None;
-                self.opened_result = None;
+                self.calibrate.last = None;
+                self.calibrate.opened_result = None;
                 self.unsaved = true;
                 Vec::new()
             }
@@ -509,13 +509,13 @@ impl Model {
     }
 
     fn accept_result(&mut self) -> Vec<Effect> {
-        let Some(last) = &mut self.last else {
+        let Some(last) = &mut self.calibrate.last else {
             return self.refuse("there is no result to accept");
         };
         last.accepted = true;
         let tcf = last.result.flange_from_tool;
         let line = format!("accepted new TCF {}", last.report.tcf.urscript);
-        self.accepted_tcf = Some(tcf);
+        self.calibrate.accepted_tcf = Some(tcf);
         self.unsaved = true;
         self.log_line(line);
         if let Some(robot) = self.robot_tcf().filter(|r| !super::same_tcf(&r.pose, &tcf)) {
@@ -531,7 +531,7 @@ impl Model {
         if self.is_running() {
             return self.refuse("wait for the run to finish before applying a TCF");
         }
-        let Some(last) = &self.last else {
+        let Some(last) = &self.calibrate.last else {
             return self.refuse("there is no result to apply");
         };
         if self.cell.is_none() {

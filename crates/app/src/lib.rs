@@ -15,6 +15,7 @@ use tcfcal_job::{files, series, workflow};
 use tcfcal_sim as sim;
 use tcfcal_ur as ur;
 
+pub mod calibrate;
 pub mod executor;
 pub mod history;
 mod intents;
@@ -29,11 +30,8 @@ pub mod worker;
 
 use nalgebra::Isometry3;
 
-use crate::files::results::CalibrationReport;
 use crate::geometry::{JogPoint, TcfDeviation};
-use crate::procedure::{
-    CalibrationKind, CalibrationPlan, CalibrationResult, CalibrationSettings, ToolGuess,
-};
+use crate::procedure::{CalibrationKind, CalibrationPlan, ToolGuess};
 use crate::robot::Motion;
 use crate::signal::SensorWiring;
 use crate::sim::{GroundTruth, ToolFault};
@@ -45,6 +43,7 @@ pub use crate::workflow::{
     CellChoice, Commissioned, CommissionedError, FrameDifference, Identifiers, InjectedFaults,
     MeasuredFor, ReferenceTool,
 };
+pub use calibrate::{CalibrateScreen, Finished};
 pub use history::{HistoryRow, HistoryScreen, Record};
 pub use messages::Messages;
 pub use outcomes::{ShellEvent, WrittenFile};
@@ -222,28 +221,6 @@ impl RobotTcf {
 pub fn same_tcf(a: &Isometry3<f64>, b: &Isometry3<f64>) -> bool {
     let d = TcfDeviation::between(a, b);
     d.position_mm <= 0.002 && d.axis_deg <= 1e-4
-}
-
-/// A finished calibration or check, with the truth beside it on the virtual cell.
-#[derive(Debug, Clone)]
-pub struct Finished {
-    pub result: CalibrationResult,
-    pub report: CalibrationReport,
-    /// The true tool frame during the run (virtual cell only).
-    pub truth: Option<Isometry3<f64>>,
-    /// Whether the technician accepted it as the robot's new TCF.
-    pub accepted: bool,
-    /// The robot's TCF its verdict judged against (`None`: measured before connecting, as
-    /// never happens, or a result of an older build).
-    pub judged_against: Option<RobotTcf>,
-}
-
-impl Finished {
-    /// The applied result's error against the truth (virtual cell only).
-    pub fn error_against_truth(&self) -> Option<TcfDeviation> {
-        self.truth
-            .map(|t| TcfDeviation::between(&self.result.flange_from_tool, &t))
-    }
 }
 
 /// What a run does.
@@ -436,20 +413,6 @@ pub struct Model {
     pub cell: Option<CellInfo>,
     pub faults: InjectedFaults,
     pub commissioned: Option<Commissioned>,
-    pub reference: Option<ReferenceTool>,
-    /// The TCF the technician accepted last (Accept, or Apply). The robot's program uses it
-    /// only once it is published ([`Model::robot_tcf`]).
-    pub accepted_tcf: Option<Isometry3<f64>>,
-    /// The last TCF published to the robot's program (Apply), as reported back.
-    pub published: Option<Publication>,
-    pub calibration_kind: CalibrationKind,
-    /// What the calibrations run with; `settings.oblique_correction` is screen 3's switch
-    /// (the one place it is kept).
-    pub settings: CalibrationSettings,
-    pub last: Option<Finished>,
-    /// The last result of an opened session: shown (never applied) and saved again until
-    /// this app measures a result of its own.
-    pub opened_result: Option<CalibrationReport>,
     pub live: LiveBuffers,
     pub run: RunState,
     /// The latest beam states (X, Y blocked) and when they were read.
@@ -481,6 +444,8 @@ pub struct Model {
     /// Manual commissioning: the captured passes of A, B, C, D.
     pub manual: ManualCapture,
     pub history: HistoryScreen,
+    /// Screens 4 and 5: the reference, the settings, the TCFs, the last result.
+    pub calibrate: CalibrateScreen,
     /// Screen 6: the last run's trace, an opened one, their analysis.
     pub troubleshoot: TroubleshootScreen,
 }
@@ -500,13 +465,6 @@ impl Model {
             cell: None,
             faults: InjectedFaults::default(),
             commissioned: None,
-            reference: None,
-            accepted_tcf: None,
-            published: None,
-            calibration_kind: CalibrationKind::Full,
-            settings: CalibrationSettings::default(),
-            last: None,
-            opened_result: None,
             live: LiveBuffers::default(),
             run: RunState::Idle,
             beams: None,
@@ -525,6 +483,7 @@ impl Model {
             remount_overridden: false,
             manual: ManualCapture::default(),
             history: HistoryScreen::default(),
+            calibrate: CalibrateScreen::default(),
             troubleshoot: TroubleshootScreen::default(),
         }
     }
@@ -588,9 +547,7 @@ impl Model {
         self.log_commissioned(&commissioned, how);
         self.commissioned = Some(commissioned);
         self.remount_overridden = false;
-        self.reference = None;
-        self.last = None;
-        self.opened_result = None;
+        self.calibrate.forget_frame();
         self.unsaved = true;
     }
 
@@ -633,7 +590,7 @@ impl Model {
             }
         }
         if kind != CalibrationKind::Reference
-            && let Some(r) = &self.reference
+            && let Some(r) = &self.calibrate.reference
         {
             let changes = r.measured_for.tool_changes(&now);
             if !changes.is_empty() {
@@ -652,7 +609,7 @@ impl Model {
     pub fn robot_tcf(&self) -> Option<RobotTcf> {
         let cell = self.cell.as_ref()?;
         let site = self.site();
-        Some(match &self.published {
+        Some(match &self.calibrate.published {
             Some(p) if p.site == site => RobotTcf {
                 pose: p.tcf,
                 source: TcfSource::Published {
@@ -669,8 +626,8 @@ impl Model {
     /// The accepted TCF when the robot's program does not use it (accepted, not published):
     /// the screens, the history and the report say so wherever a verdict is.
     pub fn accepted_not_applied(&self) -> Option<Isometry3<f64>> {
-        let accepted = self.accepted_tcf?;
-        let on_robot = match (self.robot_tcf(), &self.published) {
+        let accepted = self.calibrate.accepted_tcf?;
+        let on_robot = match (self.robot_tcf(), &self.calibrate.published) {
             (Some(robot), _) => robot.pose,
             // Not connected: what was last published; nothing published, not applied.
             (None, Some(published)) => published.tcf,
@@ -768,9 +725,9 @@ impl Model {
             "Mount the pin and commission the sensor (points A to D)."
         } else if self.remount_blocks().is_some() {
             "Re-mount the sensor as screen 3 says, then commission it again (screen 2)."
-        } else if self.reference.is_none() {
+        } else if self.calibrate.reference.is_none() {
             "Check the perpendicularity, then mount the good tool and calibrate the reference."
-        } else if self.last.is_none() {
+        } else if self.calibrate.last.is_none() {
             "Calibrate or check the tool."
         } else {
             "Review the result; accept it as the new TCF or export it."
@@ -786,8 +743,8 @@ impl Model {
             Screen::Perpendicularity => {
                 self.commissioned.is_some() && self.remount_blocks().is_none()
             }
-            Screen::Reference => self.reference.is_some(),
-            Screen::Calibrate => self.last.is_some(),
+            Screen::Reference => self.calibrate.reference.is_some(),
+            Screen::Calibrate => self.calibrate.last.is_some(),
             Screen::Troubleshoot | Screen::History => false,
         }
     }
@@ -797,11 +754,12 @@ impl Model {
     /// not); `None` lets the report take the latest recorded calibration's own trace.
     pub fn report_trace(&self) -> Option<crate::files::trace::TraceFile> {
         let shown = self
+            .calibrate
             .last
             .as_ref()
             .map(|l| &l.report)
-            .or(self.opened_result.as_ref())
-            .or(self.reference.as_ref().map(|r| &r.report))?;
+            .or(self.calibrate.opened_result.as_ref())
+            .or(self.calibrate.reference.as_ref().map(|r| &r.report))?;
         let trace = self.troubleshoot.last_trace.as_deref()?;
         let shown = serde_json::to_value(shown).ok()?;
         (trace.result.as_ref() == Some(&shown)).then(|| trace.clone())
@@ -817,6 +775,7 @@ impl Model {
                 .as_ref()
                 .is_some_and(|c| !c.measured_for.sensor_changes(&now).is_empty()),
             Screen::Reference => self
+                .calibrate
                 .reference
                 .as_ref()
                 .is_some_and(|r| !r.measured_for.tool_changes(&now).is_empty()),
@@ -845,7 +804,7 @@ impl Model {
         if let Some(advice) = self.remount_blocks() {
             return Err(PlanError::Remount(advice));
         }
-        let settings = self.settings;
+        let settings = self.calibrate.settings;
         match kind {
             CalibrationKind::Reference => Ok(CalibrationPlan {
                 kind,
@@ -860,7 +819,11 @@ impl Model {
                 settings,
             }),
             CalibrationKind::Full | CalibrationKind::Check => {
-                let reference = self.reference.as_ref().ok_or(PlanError::NoReference)?;
+                let reference = self
+                    .calibrate
+                    .reference
+                    .as_ref()
+                    .ok_or(PlanError::NoReference)?;
                 Ok(CalibrationPlan {
                     kind,
                     frame: commissioned.frame,
@@ -883,7 +846,7 @@ impl Model {
 
     /// The motions the next calibration would make, for the preview plot.
     pub fn preview(&self) -> Vec<Motion> {
-        self.plan(self.calibration_kind)
+        self.plan(self.calibrate.kind)
             .map(|plan| crate::procedure::preview_circles(&plan))
             .unwrap_or_default()
     }
@@ -897,12 +860,7 @@ impl Model {
         self.messages.error = None;
         // Troubleshoot shows the new run, not an older trace's signals and analysis beside it.
         self.troubleshoot.close_opened();
-        // A calibration or check shows only its own result: should it fail, no older green
-        // panel stays under its error.
-        if matches!(kind, RunKind::Calibration(k) if k != CalibrationKind::Reference) {
-            self.last = None;
-            self.opened_result = None;
-        }
+        self.calibrate.run_starts(kind);
         // What the flange carries during the run: the pin for commissioning, the tool for
         // the calibrations (the virtual cell's technician mounts it; on a robot the
         // tool-change prompt asked for it).
@@ -953,7 +911,7 @@ impl Model {
                 // A new virtual cell holds its taught TCF; a robot's program keeps what was
                 // published to it (the app remembers it per robot).
                 if info.robot.is_none() {
-                    self.published = None;
+                    self.calibrate.published = None;
                 }
                 self.cell = Some(*info);
                 self.connected_with = Some(self.cell_choice.clone());
@@ -1009,7 +967,7 @@ impl Model {
                     )
                 };
                 self.log_line(line);
-                self.published = Some(Publication {
+                self.calibrate.published = Some(Publication {
                     tcf,
                     sequence,
                     read_back,
@@ -1027,37 +985,15 @@ impl Model {
             Event::Commissioned(result) => return self.commissioned_by_sweep(&result),
             Event::Calibrated { result, truth } => {
                 self.run = RunState::Idle;
-                let report = CalibrationReport::new(&result);
-                self.log_line(format!(
-                    "{} finished: TCF {}, {} tolerance, {:.1} s",
-                    RunKind::Calibration(result.kind).describe(),
-                    report.tcf.urscript,
-                    if result.within_tolerance {
-                        "within"
-                    } else {
-                        "outside"
-                    },
-                    result.cycle_time_s
-                ));
-                if result.kind == CalibrationKind::Reference {
-                    self.reference = Some(ReferenceTool {
-                        flange_from_tool: result.flange_from_tool,
-                        tip_detection_height_mm: result.tip_detection_height_mm,
-                        report: report.clone(),
-                        measured_for: self.measured_now(),
-                    });
-                    self.last = None;
-                    self.opened_result = None;
-                } else {
-                    self.opened_result = None;
-                    self.last = Some(Finished {
-                        result: *result,
-                        report,
-                        truth,
-                        accepted: false,
-                        judged_against: self.robot_tcf(),
-                    });
-                }
+                let measured_for = self.measured_now();
+                let judged_against = self.robot_tcf();
+                self.calibrate.calibrated(
+                    *result,
+                    truth,
+                    measured_for,
+                    judged_against,
+                    &mut self.messages,
+                );
                 self.unsaved = true;
             }
             Event::Failed { kind, message } => {

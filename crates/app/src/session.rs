@@ -24,28 +24,33 @@ impl Model {
                 measured_for: Some(c.measured_for.clone()),
                 remount_overridden: model.remount_overridden,
             }),
-            reference: model.reference.as_ref().map(|r| StoredReference {
+            reference: model.calibrate.reference.as_ref().map(|r| StoredReference {
                 flange_from_tool: FrameMm::new(&r.flange_from_tool),
                 tip_detection_height_mm: r.tip_detection_height_mm,
                 report: r.report.clone(),
                 measured_for: Some(r.measured_for.clone()),
             }),
-            current_tcf: model.accepted_tcf.as_ref().map(FrameMm::new),
-            published_tcf: model.published.as_ref().map(|p| StoredPublication {
-                tcf: FrameMm::new(&p.tcf),
-                sequence: p.sequence,
-                read_back: p.read_back,
-                site: p.site.clone(),
-            }),
-            calibration_kind: model.calibration_kind,
-            settings: model.settings,
+            current_tcf: model.calibrate.accepted_tcf.as_ref().map(FrameMm::new),
+            published_tcf: model
+                .calibrate
+                .published
+                .as_ref()
+                .map(|p| StoredPublication {
+                    tcf: FrameMm::new(&p.tcf),
+                    sequence: p.sequence,
+                    read_back: p.read_back,
+                    site: p.site.clone(),
+                }),
+            calibration_kind: model.calibrate.kind,
+            settings: model.calibrate.settings,
             // An opened session's result is kept until a run replaces it: opening and saving
             // again loses nothing.
             last_result: model
+                .calibrate
                 .last
                 .as_ref()
                 .map(|l| l.report.clone())
-                .or_else(|| model.opened_result.clone()),
+                .or_else(|| model.calibrate.opened_result.clone()),
         }
     }
 
@@ -73,18 +78,18 @@ impl Model {
             .commissioning
             .as_ref()
             .is_some_and(|c| c.remount_overridden);
-        model.reference = reference;
-        model.accepted_tcf = this.current_tcf.as_ref().map(FrameMm::pose);
-        model.published = this.published_tcf.as_ref().map(|p| super::Publication {
+        model.calibrate.reference = reference;
+        model.calibrate.accepted_tcf = this.current_tcf.as_ref().map(FrameMm::pose);
+        model.calibrate.published = this.published_tcf.as_ref().map(|p| super::Publication {
             tcf: p.tcf.pose(),
             sequence: p.sequence,
             read_back: p.read_back,
             site: p.site.clone(),
         });
-        model.calibration_kind = this.calibration_kind;
-        model.settings = this.settings;
-        model.last = None;
-        model.opened_result = this.last_result.clone();
+        model.calibrate.kind = this.calibration_kind;
+        model.calibrate.settings = this.settings;
+        model.calibrate.last = None;
+        model.calibrate.opened_result = this.last_result.clone();
         // A keep-or-drop, keep-or-replace or tool-change question was about what the model
         // held before.
         model.measured_elsewhere = None;

@@ -167,7 +167,10 @@ fn a_new_frame_that_differs_asks_keep_or_replace_and_every_commissioning_is_reco
         Duration::from_secs(60),
     );
     assert!(model.frame_change.is_none(), "asked for the same sensor");
-    assert!(model.reference.is_some(), "the reference was dropped");
+    assert!(
+        model.calibrate.reference.is_some(),
+        "the reference was dropped"
+    );
     let [row] = rows.as_slice() else {
         panic!("{} rows", rows.len())
     };
@@ -207,7 +210,10 @@ fn a_new_frame_that_differs_asks_keep_or_replace_and_every_commissioning_is_reco
             .abs()
             < 1e-3
     );
-    assert!(model.reference.is_some(), "dropped before the answer");
+    assert!(
+        model.calibrate.reference.is_some(),
+        "dropped before the answer"
+    );
     // Nothing starts while the question stands.
     assert!(model.on_intent(Intent::StartCalibration, NOW).is_empty());
     assert!(
@@ -227,7 +233,7 @@ fn a_new_frame_that_differs_asks_keep_or_replace_and_every_commissioning_is_reco
     };
     assert!(row.entry.note.contains("not used"), "{}", row.entry.note);
     assert!(model.frame_change.is_none());
-    assert!(model.reference.is_some());
+    assert!(model.calibrate.reference.is_some());
     assert!(
         (model.commissioned.as_ref().expect("kept").frame.epsilon_rad - in_use.frame.epsilon_rad)
             .abs()
@@ -255,7 +261,7 @@ fn a_new_frame_that_differs_asks_keep_or_replace_and_every_commissioning_is_reco
         model.commissioned.as_ref().map(|c| c.frame),
         Some(new.frame)
     );
-    assert!(model.reference.is_none());
+    assert!(model.calibrate.reference.is_none());
 }
 
 #[test]
@@ -315,7 +321,11 @@ fn a_remount_verdict_blocks_the_runs_until_commissioned_again_or_overridden() {
         Intent::StartReference,
         Duration::from_secs(60),
     );
-    assert!(model.reference.is_some(), "{:?}", model.messages.error);
+    assert!(
+        model.calibrate.reference.is_some(),
+        "{:?}",
+        model.messages.error
+    );
     assert!(
         rows.iter().any(|r| r.entry.kind == EntryKind::Reference
             && r.entry.note.contains("RE-MOUNT verdict was overridden")),
@@ -413,7 +423,7 @@ fn verdicts_judge_the_tcf_the_robot_holds_not_one_only_accepted() {
         Intent::StartCalibration,
         Duration::from_secs(60),
     );
-    let first = model.last.clone().expect("a result");
+    let first = model.calibrate.last.clone().expect("a result");
     assert!(
         !first.result.within_tolerance,
         "judged against the taught TCF"
@@ -432,7 +442,7 @@ fn verdicts_judge_the_tcf_the_robot_holds_not_one_only_accepted() {
     );
     carry_out(&mut model, &worker, effects);
     let start = std::time::Instant::now();
-    while model.published.is_none() {
+    while model.calibrate.published.is_none() {
         assert!(
             start.elapsed() < crate::hang_guard(Duration::from_secs(5)),
             "not applied"
@@ -458,7 +468,7 @@ fn verdicts_judge_the_tcf_the_robot_holds_not_one_only_accepted() {
         Intent::StartCalibration,
         Duration::from_secs(60),
     );
-    let second = model.last.clone().expect("a result");
+    let second = model.calibrate.last.clone().expect("a result");
     assert!(!second.result.within_tolerance);
     model.on_intent(Intent::AcceptResult, NOW);
     assert!(
@@ -483,7 +493,7 @@ fn verdicts_judge_the_tcf_the_robot_holds_not_one_only_accepted() {
         Intent::StartCalibration,
         Duration::from_secs(60),
     );
-    let check = model.last.clone().expect("a result");
+    let check = model.calibrate.last.clone().expect("a result");
     let truth = check.truth.expect("the virtual cell's truth");
     let off = TcfDeviation::between(&applied.pose, &truth);
     assert!(off.position_mm > 1.0, "{off:?}");
