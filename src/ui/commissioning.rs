@@ -16,7 +16,8 @@ pub fn view(ui: &mut Ui, model: &Model, intents: &mut Vec<Intent>) {
         "Mount the calibration pin. The robot sweeps the pin across each beam at A and B (X beam) and C and D (Y beam); from the four edges tcfcal finds where the beams are.",
     );
     let epsilon = model
-        .commissioned
+        .commissioning
+        .sensor
         .as_ref()
         .map_or(std::f64::consts::FRAC_PI_2, |c| c.frame.epsilon_rad);
     let is_running = running(model, RunKind::Commissioning);
@@ -26,7 +27,7 @@ pub fn view(ui: &mut Ui, model: &Model, intents: &mut Vec<Intent>) {
     } else {
         None
     };
-    let done = if model.commissioned.is_some()
+    let done = if model.commissioning.sensor.is_some()
         || (is_running && current.is_none() && !model.live.steps.is_empty())
     {
         4
@@ -40,8 +41,10 @@ pub fn view(ui: &mut Ui, model: &Model, intents: &mut Vec<Intent>) {
         &schematic::SensorDrawing {
             epsilon_rad: epsilon,
             // By hand: the point being captured, while the pin is on the flange.
-            current: current
-                .or_else(|| (!is_running && model.pin_on_flange).then_some(model.manual.point)),
+            current: current.or_else(|| {
+                (!is_running && model.commissioning.pin_on_flange)
+                    .then_some(model.commissioning.manual.point)
+            }),
             done,
             estimate: estimate.as_ref(),
             pin: pin.as_ref(),
@@ -93,7 +96,7 @@ pub fn view(ui: &mut Ui, model: &Model, intents: &mut Vec<Intent>) {
             jog_panel(ui, model, estimate.as_ref(), pin.as_ref(), intents)
         });
     progress_list(ui, model);
-    if is_running || model.commissioned.is_none() {
+    if is_running || model.commissioning.sensor.is_none() {
         plots::beam_signals(
             ui,
             ("commissioning_signals", model.live.run_number),
@@ -103,7 +106,7 @@ pub fn view(ui: &mut Ui, model: &Model, intents: &mut Vec<Intent>) {
             model.training,
         );
     }
-    if let Some(c) = &model.commissioned {
+    if let Some(c) = &model.commissioning.sensor {
         ui.separator();
         ui.heading("Captured points and the sensor frame");
         measured_for(
@@ -195,7 +198,10 @@ fn jog_panel(
         ui.label("Step:");
         for step in [0.1, 1.0, 5.0] {
             if ui
-                .selectable_label(model.jog_step_mm == step, format!("{step} mm"))
+                .selectable_label(
+                    model.commissioning.jog_step_mm == step,
+                    format!("{step} mm"),
+                )
                 .clicked()
             {
                 intents.push(Intent::SetJogStep(step));
@@ -233,13 +239,13 @@ fn jog_panel(
     }
     pin_readout(ui, model, estimate, pin);
     manual_points(ui, model, can, intents);
-    if !model.jog_edges.is_empty() {
+    if !model.commissioning.jog_edges.is_empty() {
         egui::Grid::new("jog_edges").striped(true).show(ui, |ui| {
             ui.label("beam");
             ui.label("edge");
             ui.label("flange x, y, z (mm)");
             ui.end_row();
-            for edge in model.jog_edges.iter().rev().take(12) {
+            for edge in model.commissioning.jog_edges.iter().rev().take(12) {
                 ui.label(edge.beam.to_string());
                 ui.label(if edge.became_blocked {
                     "blocked"
@@ -287,7 +293,7 @@ fn manual_points(ui: &mut Ui, model: &Model, can: bool, intents: &mut Vec<Intent
             }
         }
     });
-    let m = &model.manual;
+    let m = &model.commissioning.manual;
     ui.label(format!("Now: point {} {}", m.point, m.pass.describe()));
     egui::Grid::new("manual_points")
         .striped(true)

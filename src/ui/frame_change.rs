@@ -11,7 +11,7 @@ type Describe = fn(&Commissioned) -> String;
 
 /// The keep-or-replace dialog, while the model waits for the answer.
 pub fn dialog(ctx: &egui::Context, model: &Model, intents: &mut Vec<Intent>) {
-    let (Some(change), Some(in_use)) = (&model.frame_change, &model.commissioned) else {
+    let (Some(change), Some(in_use)) = (&model.frame_change, &model.commissioning.sensor) else {
         return;
     };
     egui::Modal::new(egui::Id::unique("frame_change")).show(ctx, |ui| {

@@ -13,7 +13,7 @@ pub fn view(ui: &mut Ui, model: &Model, intents: &mut Vec<Intent>) {
         "3 Perpendicularity",
         "The beams should cross at 90°. If they do not, reading beam distances as coordinates errs by ΔE; the oblique correction removes it, within limits.",
     );
-    let Some(c) = &model.commissioned else {
+    let Some(c) = &model.commissioning.sensor else {
         ui.label("Commission the sensor first (screen 2).");
         return;
     };

@@ -248,7 +248,7 @@ pub fn beam_signals(
 
 /// The planned circles as (x, y) points in the sensor frame.
 pub fn preview_paths(model: &Model, motions: &[Motion]) -> Vec<Vec<[f64; 2]>> {
-    let Some(commissioned) = &model.commissioned else {
+    let Some(commissioned) = &model.commissioning.sensor else {
         return Vec::new();
     };
     let sensor_from_base = commissioned.frame.base_from_sensor.inverse();
@@ -281,7 +281,8 @@ pub fn beam_plane(
     show_live: bool,
 ) -> PlotResponse<()> {
     let epsilon = model
-        .commissioned
+        .commissioning
+        .sensor
         .as_ref()
         .map_or(std::f64::consts::FRAC_PI_2, |c| c.frame.epsilon_rad);
     let [x_line, y_line] = beam_lines(epsilon, 12.0);

@@ -13,11 +13,11 @@ pub fn view(ui: &mut Ui, model: &Model, intents: &mut Vec<Intent>) {
         "4 Reference tool",
         "Mount the tool in its known-good state (a new nozzle). Its measured frame becomes the reference every later check compares with.",
     );
-    let can = model.commissioned.is_some() && !model.is_running();
+    let can = model.commissioning.sensor.is_some() && !model.is_running();
     if start_button(ui, can, "Start reference calibration").clicked() {
         intents.push(Intent::StartReference);
     }
-    if model.commissioned.is_none() {
+    if model.commissioning.sensor.is_none() {
         ui.label("Commission the sensor first (screen 2).");
     }
     let is_running = running(model, RunKind::Calibration(CalibrationKind::Reference));

@@ -493,7 +493,7 @@ fn a_robot_moved_after_start_does_not_make_the_first_move_shown() {
         .base_from_flange;
     let drift = (after.translation.vector - jogged.translation.vector).norm();
     assert!(drift < 0.01, "the robot moved {drift} mm after the refusal");
-    assert!(model.commissioned.is_none());
+    assert!(model.commissioning.sensor.is_none());
     // A new Start asks again, for the move from here.
     assert!(model.on_intent(Intent::StartCommissioning, NOW).is_empty());
     assert!(model.tool_change.is_some(), "{:?}", model.messages.error);
@@ -694,7 +694,7 @@ fn the_job_on_the_virtual_cell_through_the_model() {
         Intent::StartCommissioning,
         Duration::from_secs(60),
     );
-    let commissioned = model.commissioned.clone().unwrap_or_else(|| {
+    let commissioned = model.commissioning.sensor.clone().unwrap_or_else(|| {
         panic!(
             "not commissioned: {:?} {:?}",
             model.messages.error, model.messages.log
@@ -795,7 +795,7 @@ fn pulling_the_cable_mid_run_stops_it_and_says_so() {
     }
     worker.cut_link();
     settle(&mut model, &worker, Duration::from_secs(20));
-    assert!(model.commissioned.is_none());
+    assert!(model.commissioning.sensor.is_none());
     assert!(model.cell.is_none());
     assert!(
         model
@@ -827,7 +827,7 @@ fn stop_mid_run_is_reported_as_the_operators() {
         }
     }
     act(&mut model, &worker, Intent::Stop, Duration::from_secs(20));
-    assert!(model.commissioned.is_none());
+    assert!(model.commissioning.sensor.is_none());
     assert!(
         model
             .messages
@@ -970,7 +970,7 @@ fn a_knocked_sensor_shows_in_the_beam_angle() {
         Intent::StartCommissioning,
         Duration::from_secs(60),
     );
-    let commissioned = model.commissioned.clone().expect("commissioned");
+    let commissioned = model.commissioning.sensor.clone().expect("commissioned");
     let truth = model
         .cell
         .as_ref()
@@ -1003,7 +1003,7 @@ fn a_jog_step_moves_the_flange_by_the_step() {
         },
         Duration::from_secs(20),
     );
-    let first = model.jog_flange_mm.expect("a position");
+    let first = model.commissioning.jog_flange_mm.expect("a position");
     act(
         &mut model,
         &worker,
@@ -1013,7 +1013,7 @@ fn a_jog_step_moves_the_flange_by_the_step() {
         },
         Duration::from_secs(20),
     );
-    let second = model.jog_flange_mm.expect("a position");
+    let second = model.commissioning.jog_flange_mm.expect("a position");
     assert!(
         (first[0] - second[0] - 5.0).abs() < 0.01,
         "{first:?} {second:?}"
@@ -1073,7 +1073,12 @@ fn wait_for_jog(model: &mut Model, worker: &Worker) {
 }
 
 fn flange_now(model: &Model) -> nalgebra::Vector3<f64> {
-    nalgebra::Vector3::from(model.jog_flange_mm.expect("the flange position"))
+    nalgebra::Vector3::from(
+        model
+            .commissioning
+            .jog_flange_mm
+            .expect("the flange position"),
+    )
 }
 
 fn turn_pin(model: &mut Model, worker: &Worker, attitude: PinAttitude) {
@@ -1261,7 +1266,7 @@ fn an_automatic_sweep_that_would_hit_a_smaller_housing_ends_before_the_move() {
             && why.contains("head"),
         "{why}"
     );
-    assert!(model.commissioned.is_none());
+    assert!(model.commissioning.sensor.is_none());
     // Nothing moved: the planned sweep was checked against the housing before the first
     // motion, so the run has no trace and nothing was recorded.
     assert!(model.troubleshoot.last_trace.is_none(), "a run went ahead");
@@ -1419,7 +1424,7 @@ fn manual_commissioning_gives_the_frame_of_the_automatic_sweep() {
         jog_by(&mut model, &worker, (-across * 2.0 * AROUND_MM).into());
         assert!(model.on_intent(Intent::CaptureManualPass, NOW).is_empty());
         assert!(model.messages.error.is_none(), "{:?}", model.messages.error);
-        assert_eq!(model.manual.pass, ManualPass::Vertical);
+        assert_eq!(model.commissioning.manual.pass, ManualPass::Vertical);
         // Vertical pass: up, turn the pin horizontal across the beam, its middle over the
         // point, and down through the beam and back up.
         jog_by(&mut model, &worker, [0.0, 0.0, 40.0]);
@@ -1452,6 +1457,7 @@ fn manual_commissioning_gives_the_frame_of_the_automatic_sweep() {
         }
         // The captured point lies on the true beam line.
         let p = model
+            .commissioning
             .manual
             .point(tcfcal::geometry::JogPoint::ALL[point])
             .expect("both passes");
@@ -1464,7 +1470,8 @@ fn manual_commissioning_gives_the_frame_of_the_automatic_sweep() {
         );
     }
     let manual = model
-        .commissioned
+        .commissioning
+        .sensor
         .clone()
         .expect("the frame from the manual points");
     let origin_truth = truth.base_from_sensor * Point3::origin();
@@ -1493,7 +1500,11 @@ fn manual_commissioning_gives_the_frame_of_the_automatic_sweep() {
     // One sensor commissioned twice: the frames agree within their uncertainty, so the new
     // one is taken without a question.
     assert!(model.frame_change.is_none(), "{:?}", model.frame_change);
-    let automatic = model.commissioned.clone().expect("the automatic frame");
+    let automatic = model
+        .commissioning
+        .sensor
+        .clone()
+        .expect("the automatic frame");
     let between = (automatic.frame.origin() - manual.frame.origin()).norm();
     let epsilon_between = (automatic.frame.epsilon_rad - manual.frame.epsilon_rad)
         .to_degrees()
@@ -1505,10 +1516,13 @@ fn manual_commissioning_gives_the_frame_of_the_automatic_sweep() {
     // Redo forgets one point's passes only.
     use tcfcal::geometry::JogPoint;
     model.on_intent(Intent::RedoManualPoint(JogPoint::C), NOW);
-    assert!(model.manual.point(JogPoint::C).is_none());
-    assert!(model.manual.point(JogPoint::B).is_some());
+    assert!(model.commissioning.manual.point(JogPoint::C).is_none());
+    assert!(model.commissioning.manual.point(JogPoint::B).is_some());
     assert_eq!(
-        (model.manual.point, model.manual.pass),
+        (
+            model.commissioning.manual.point,
+            model.commissioning.manual.pass
+        ),
         (JogPoint::C, ManualPass::Lateral)
     );
     // Capturing with no pass through the beam says what to do.
@@ -1908,7 +1922,10 @@ fn a_renamed_tool_asks_whether_to_keep_or_drop_its_reference() {
             .is_empty()
     );
     assert!(dropping.calibrate.reference.is_none());
-    assert!(dropping.commissioned.is_some(), "the sensor frame stays");
+    assert!(
+        dropping.commissioning.sensor.is_some(),
+        "the sensor frame stays"
+    );
     assert!(dropping.on_intent(Intent::StartCalibration, NOW).is_empty());
     assert!(dropping.measured_elsewhere.is_none());
     assert!(
@@ -1992,7 +2009,7 @@ fn connecting_to_another_cell_asks_about_the_sensor_frame() {
     assert!(asked.then.is_none());
     assert!(model.screen_measured_elsewhere(Screen::Commissioning));
     model.on_intent(Intent::AnswerMeasuredElsewhere(KeepOrDrop::Drop), NOW);
-    assert!(model.commissioned.is_none());
+    assert!(model.commissioning.sensor.is_none());
     assert!(model.calibrate.reference.is_none());
     assert_eq!(
         model.next_step(),
@@ -2012,7 +2029,13 @@ fn a_session_keeps_what_its_frame_and_reference_were_measured_for() {
     let mut opened = Model::new();
     opened.apply_session(&file, "s.json").expect("opens");
     assert_eq!(
-        opened.commissioned.as_ref().unwrap().measured_for.sensor,
+        opened
+            .commissioning
+            .sensor
+            .as_ref()
+            .unwrap()
+            .measured_for
+            .sensor,
         "S-17"
     );
     assert!(opened.measured_elsewhere(CalibrationKind::Full).is_some());

@@ -73,7 +73,7 @@ fn job() -> &'static Job {
             sensor: "XL-2000 SN 4711".into(),
             tool: "glue nozzle G2".into(),
         };
-        model.commissioned = Some(Commissioned::from_result(
+        model.commissioning.sensor = Some(Commissioned::from_result(
             &cell.commissioning,
             model.measured_now(),
         ));

@@ -122,7 +122,7 @@ fn the_whole_job_through_the_window() {
     go_to(&mut harness, "2 Sensor commissioning");
     harness.get_by_label("Start automatic sweep A to D").click();
     wait_until(&mut harness, Duration::from_secs(60), |app| {
-        app.model.commissioned.is_some()
+        app.model.commissioning.sensor.is_some()
     });
     assert!(harness.query_by_label_contains("origin M").is_some());
 
@@ -131,7 +131,8 @@ fn the_whole_job_through_the_window() {
     let epsilon = harness
         .state()
         .model
-        .commissioned
+        .commissioning
+        .sensor
         .as_ref()
         .map(|c| c.perpendicularity.epsilon_deg);
     let shown = format!("ε = {:.3}°", epsilon.unwrap_or_default());
@@ -141,7 +142,8 @@ fn the_whole_job_through_the_window() {
     let check = harness
         .state()
         .model
-        .commissioned
+        .commissioning
+        .sensor
         .as_ref()
         .map(|c| c.perpendicularity.clone())
         .expect("commissioned");
@@ -352,7 +354,7 @@ fn the_whole_job_through_the_window() {
     reopened.run();
     let model = &reopened.state().model;
     assert!(model.messages.error.is_none(), "{:?}", model.messages.error);
-    assert!(model.commissioned.is_some());
+    assert!(model.commissioning.sensor.is_some());
     assert!(model.calibrate.reference.is_some());
     let reopened_tcf = model.calibrate.accepted_tcf.expect("the accepted TCF");
     let change =
@@ -555,9 +557,15 @@ fn the_job_on_a_ur_robot_through_the_window() {
         controller.mount(Mounted::Pin)
     });
     wait_until(&mut harness, Duration::from_secs(120), |app| {
-        app.model.commissioned.is_some()
+        app.model.commissioning.sensor.is_some()
     });
-    let commissioned = harness.state().model.commissioned.clone().expect("frame");
+    let commissioned = harness
+        .state()
+        .model
+        .commissioning
+        .sensor
+        .clone()
+        .expect("frame");
     let origin_error =
         (commissioned.frame.origin() - truth.base_from_sensor * nalgebra::Point3::origin()).norm();
     let epsilon_error_deg = (commissioned.frame.epsilon_rad - truth.epsilon_rad)
@@ -816,7 +824,7 @@ fn a_history_that_cannot_be_written_is_an_error_on_screen() {
     // The same allowance as `wait_until`'s: on a loaded machine the commissioning alone took
     // over a minute.
     let (start, limit) = (Instant::now(), crate::hang_guard(Duration::from_secs(60)));
-    while harness.state().model.commissioned.is_none() {
+    while harness.state().model.commissioning.sensor.is_none() {
         assert!(start.elapsed() < limit, "not commissioned");
         harness.step();
         std::thread::sleep(Duration::from_millis(5));
@@ -1063,7 +1071,7 @@ fn a_renamed_tool_asks_keep_or_drop_before_the_next_run() {
     go_to(&mut harness, "2 Sensor commissioning");
     harness.get_by_label("Start automatic sweep A to D").click();
     wait_until(&mut harness, Duration::from_secs(60), |app| {
-        app.model.commissioned.is_some()
+        app.model.commissioning.sensor.is_some()
     });
     go_to(&mut harness, "4 Reference tool");
     harness.get_by_label("Start reference calibration").click();
@@ -1112,7 +1120,7 @@ fn a_renamed_tool_asks_keep_or_drop_before_the_next_run() {
     harness.get_by_label("Drop them").click();
     harness.run();
     let model = &harness.state().model;
-    assert!(model.calibrate.reference.is_none() && model.commissioned.is_some());
+    assert!(model.calibrate.reference.is_none() && model.commissioning.sensor.is_some());
     assert!(model.measured_elsewhere.is_none() && !model.is_running());
     assert!(
         harness

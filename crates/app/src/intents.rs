@@ -49,12 +49,12 @@ impl Model {
             // Manual jogging and capture.
             Intent::Jog { axis, positive } => self.jog(axis, positive),
             Intent::SetJogStep(step) => {
-                self.jog_step_mm = step.clamp(0.01, 10.0);
+                self.commissioning.jog_step_mm = step.clamp(0.01, 10.0);
                 Vec::new()
             }
             Intent::ClearJogEdges => {
-                self.jog_edges.clear();
-                self.manual.from_edge = 0;
+                self.commissioning.jog_edges.clear();
+                self.commissioning.manual.from_edge = 0;
                 Vec::new()
             }
             Intent::StartManualCapture => self.start_manual_capture(),
@@ -359,7 +359,7 @@ impl Model {
                 Vec::new()
             }
             KeepOrDrop::Keep => {
-                if let Some(c) = &mut self.commissioned {
+                if let Some(c) = &mut self.commissioning.sensor {
                     c.measured_for = now.clone();
                 }
                 if let Some(r) = &mut self.calibrate.reference {
@@ -377,12 +377,13 @@ impl Model {
             }
             KeepOrDrop::Drop => {
                 let sensor_elsewhere = self
-                    .commissioned
+                    .commissioning
+                    .sensor
                     .as_ref()
                     .is_some_and(|c| !c.measured_for.sensor_changes(&now).is_empty());
                 if sensor_elsewhere {
                     // The reference and results were measured in the dropped frame.
-                    self.commissioned = None;
+                    self.commissioning.sensor = None;
                     self.calibrate.reference = None;
                     self.log_line("dropped the sensor frame and the reference: commission the sensor here (screen 2)");
                 } else {
@@ -423,9 +424,9 @@ impl Model {
         }
         let mut delta_mm = [0.0; 3];
         delta_mm[axis.min(2)] = if positive {
-            self.jog_step_mm
+            self.commissioning.jog_step_mm
         } else {
-            -self.jog_step_mm
+            -self.commissioning.jog_step_mm
         };
         self.run = RunState::Running {
             kind: RunKind::Jog,
@@ -441,11 +442,11 @@ impl Model {
         if self.cell.is_none() {
             return self.refuse("connect to a cell first (screen 1)");
         }
-        self.manual = ManualCapture {
-            from_edge: self.jog_edges.len(),
+        self.commissioning.manual = ManualCapture {
+            from_edge: self.commissioning.jog_edges.len(),
             ..ManualCapture::default()
         };
-        self.pin_on_flange = true;
+        self.commissioning.pin_on_flange = true;
         if self.on_robot() {
             self.log_line("manual capture: mount the calibration pin by hand before jogging");
             Vec::new()
@@ -456,12 +457,16 @@ impl Model {
     }
 
     fn select_manual_pass(&mut self, point: JogPoint, pass: ManualPass) -> Vec<Effect> {
-        self.manual.select(point, pass, self.jog_edges.len());
+        self.commissioning
+            .manual
+            .select(point, pass, self.commissioning.jog_edges.len());
         Vec::new()
     }
 
     fn redo_manual_point(&mut self, point: JogPoint) -> Vec<Effect> {
-        self.manual.redo(point, self.jog_edges.len());
+        self.commissioning
+            .manual
+            .redo(point, self.commissioning.jog_edges.len());
         Vec::new()
     }
 
@@ -564,8 +569,15 @@ impl Model {
         let Some(pin) = self.cell.as_ref().map(|c| c.pin) else {
             return self.refuse("connect to a cell first (screen 1)");
         };
-        let (point, pass) = (self.manual.point, self.manual.pass);
-        let capture = match self.manual.capture(&self.jog_edges, &pin) {
+        let (point, pass) = (
+            self.commissioning.manual.point,
+            self.commissioning.manual.pass,
+        );
+        let capture = match self
+            .commissioning
+            .manual
+            .capture(&self.commissioning.jog_edges, &pin)
+        {
             Ok(capture) => capture,
             Err(why) => return self.refuse(&why.to_string()),
         };
@@ -579,7 +591,7 @@ impl Model {
             capture.clear.y,
             capture.clear.z
         ));
-        let Some(captures) = self.manual.all_captures() else {
+        let Some(captures) = self.commissioning.manual.all_captures() else {
             return Vec::new();
         };
         let points = match captures.map(|c| c.beam_point()) {
@@ -615,7 +627,7 @@ impl Model {
         let Some(advice) = self.remount_blocks() else {
             return self.refuse("there is no RE-MOUNT verdict to override");
         };
-        self.remount_overridden = true;
+        self.commissioning.remount_overridden = true;
         self.unsaved = true;
         let line = format!(
             "the technician overrode the RE-MOUNT verdict ({advice}): runs measure in this sensor frame anyway"
@@ -640,7 +652,12 @@ impl Model {
         };
         match choice {
             FrameChoice::KeepInUse => {
-                let kept = self.commissioned.as_ref().map(describe).unwrap_or_default();
+                let kept = self
+                    .commissioning
+                    .sensor
+                    .as_ref()
+                    .map(describe)
+                    .unwrap_or_default();
                 let line = format!(
                     "kept the sensor frame in use ({kept}); the new one ({}, {}) is not used",
                     change.how,
@@ -653,7 +670,12 @@ impl Model {
                 self.log_line(line);
             }
             FrameChoice::Replace => {
-                let old = self.commissioned.as_ref().map(describe).unwrap_or_default();
+                let old = self
+                    .commissioning
+                    .sensor
+                    .as_ref()
+                    .map(describe)
+                    .unwrap_or_default();
                 record.entry.note =
                     format!("{}; replaced the frame in use ({old})", record.entry.note);
                 self.log_line(format!("replaced the sensor frame in use ({old})"));

@@ -16,6 +16,7 @@ use tcfcal_sim as sim;
 use tcfcal_ur as ur;
 
 pub mod calibrate;
+pub mod commissioning;
 pub mod executor;
 pub mod history;
 mod intents;
@@ -44,6 +45,7 @@ pub use crate::workflow::{
     MeasuredFor, ReferenceTool,
 };
 pub use calibrate::{CalibrateScreen, Finished};
+pub use commissioning::CommissioningScreen;
 pub use history::{HistoryRow, HistoryScreen, Record};
 pub use messages::Messages;
 pub use outcomes::{ShellEvent, WrittenFile};
@@ -412,7 +414,6 @@ pub struct Model {
     pub identifiers: Identifiers,
     pub cell: Option<CellInfo>,
     pub faults: InjectedFaults,
-    pub commissioned: Option<Commissioned>,
     pub live: LiveBuffers,
     pub run: RunState,
     /// The latest beam states (X, Y blocked) and when they were read.
@@ -422,13 +423,6 @@ pub struct Model {
     pub messages: Messages,
     /// Whether something changed since the session was last saved or opened.
     pub unsaved: bool,
-    /// Manual mode: the jog step, where the flange is, the beam edges found while jogging.
-    pub jog_step_mm: f64,
-    pub jog_flange_mm: Option<[f64; 3]>,
-    /// The calibration pin is on the flange (manual capture or commissioning), so the jog
-    /// views draw it.
-    pub pin_on_flange: bool,
-    pub jog_edges: Vec<JogEdge>,
     /// The robot's live state while connected (mode, safety, flange, sample rate).
     pub robot_status: Option<RobotStatus>,
     /// A run waiting for the technician's tool change ("Continue").
@@ -439,11 +433,9 @@ pub struct Model {
     pub measured_elsewhere: Option<MeasuredElsewhere>,
     /// Waiting for keep-or-replace: a new commissioning differs from the frame in use.
     pub frame_change: Option<FrameChange>,
-    /// The technician overrode the commissioned frame's RE-MOUNT verdict: runs may use it.
-    pub remount_overridden: bool,
-    /// Manual commissioning: the captured passes of A, B, C, D.
-    pub manual: ManualCapture,
     pub history: HistoryScreen,
+    /// Screens 2 and 3: the sensor frame, the manual jog and capture.
+    pub commissioning: CommissioningScreen,
     /// Screens 4 and 5: the reference, the settings, the TCFs, the last result.
     pub calibrate: CalibrateScreen,
     /// Screen 6: the last run's trace, an opened one, their analysis.
@@ -464,25 +456,19 @@ impl Model {
             identifiers: Identifiers::default(),
             cell: None,
             faults: InjectedFaults::default(),
-            commissioned: None,
             live: LiveBuffers::default(),
             run: RunState::Idle,
             beams: None,
             training: false,
             messages: Messages::default(),
             unsaved: false,
-            jog_step_mm: 1.0,
-            jog_flange_mm: None,
-            pin_on_flange: false,
-            jog_edges: Vec::new(),
             robot_status: None,
             tool_change: None,
             connected_with: None,
             measured_elsewhere: None,
             frame_change: None,
-            remount_overridden: false,
-            manual: ManualCapture::default(),
             history: HistoryScreen::default(),
+            commissioning: CommissioningScreen::default(),
             calibrate: CalibrateScreen::default(),
             troubleshoot: TroubleshootScreen::default(),
         }
@@ -500,7 +486,8 @@ impl Model {
     ) -> Vec<Effect> {
         let now = self.measured_now();
         let in_use = self
-            .commissioned
+            .commissioning
+            .sensor
             .as_ref()
             .filter(|old| old.measured_for.sensor_changes(&now).is_empty());
         let Some(old) = in_use else {
@@ -526,8 +513,8 @@ impl Model {
             difference.describe()
         ));
         self.log_commissioned(&new, how);
-        self.commissioned = Some(new);
-        self.remount_overridden = false;
+        self.commissioning.sensor = Some(new);
+        self.commissioning.remount_overridden = false;
         self.unsaved = true;
         vec![Effect::Record(Box::new(record))]
     }
@@ -545,8 +532,8 @@ impl Model {
     /// one.
     fn set_commissioned(&mut self, commissioned: Commissioned, how: &str) {
         self.log_commissioned(&commissioned, how);
-        self.commissioned = Some(commissioned);
-        self.remount_overridden = false;
+        self.commissioning.sensor = Some(commissioned);
+        self.commissioning.remount_overridden = false;
         self.calibrate.forget_frame();
         self.unsaved = true;
     }
@@ -579,7 +566,7 @@ impl Model {
     pub fn measured_elsewhere(&self, kind: CalibrationKind) -> Option<String> {
         let now = self.measured_now();
         let mut lines = Vec::new();
-        if let Some(c) = &self.commissioned {
+        if let Some(c) = &self.commissioning.sensor {
             let changes = c.measured_for.sensor_changes(&now);
             if !changes.is_empty() {
                 lines.push(format!(
@@ -700,19 +687,13 @@ impl Model {
     /// The RE-MOUNT verdict's advice while it stands (not overridden): the runs that measure
     /// in the sensor frame wait for a new commissioning.
     pub fn remount_blocks(&self) -> Option<String> {
-        let c = self.commissioned.as_ref()?;
-        (c.perpendicularity.verdict == crate::geometry::PerpendicularityVerdict::Remount
-            && !self.remount_overridden)
-            .then(|| c.perpendicularity.advice.clone())
+        self.commissioning.remount_blocks()
     }
 
     /// Whether the sensor frame in use failed the perpendicularity check and the technician
     /// overrode it.
     pub fn on_overridden_frame(&self) -> bool {
-        self.remount_overridden
-            && self.commissioned.as_ref().is_some_and(|c| {
-                c.perpendicularity.verdict == crate::geometry::PerpendicularityVerdict::Remount
-            })
+        self.commissioning.on_overridden_frame()
     }
 
     /// What the technician should do next, in one sentence.
@@ -721,7 +702,7 @@ impl Model {
             "Wait for the run to finish, or press Stop."
         } else if self.cell.is_none() {
             "Choose the cell and press Connect."
-        } else if self.commissioned.is_none() {
+        } else if self.commissioning.sensor.is_none() {
             "Mount the pin and commission the sensor (points A to D)."
         } else if self.remount_blocks().is_some() {
             "Re-mount the sensor as screen 3 says, then commission it again (screen 2)."
@@ -738,10 +719,10 @@ impl Model {
     pub fn screen_done(&self, screen: Screen) -> bool {
         match screen {
             Screen::Cell => self.cell.is_some(),
-            Screen::Commissioning => self.commissioned.is_some(),
+            Screen::Commissioning => self.commissioning.sensor.is_some(),
             // A RE-MOUNT verdict is not done: the sensor must be re-aligned first.
             Screen::Perpendicularity => {
-                self.commissioned.is_some() && self.remount_blocks().is_none()
+                self.commissioning.sensor.is_some() && self.remount_blocks().is_none()
             }
             Screen::Reference => self.calibrate.reference.is_some(),
             Screen::Calibrate => self.calibrate.last.is_some(),
@@ -771,7 +752,8 @@ impl Model {
         let now = self.measured_now();
         match screen {
             Screen::Commissioning | Screen::Perpendicularity => self
-                .commissioned
+                .commissioning
+                .sensor
                 .as_ref()
                 .is_some_and(|c| !c.measured_for.sensor_changes(&now).is_empty()),
             Screen::Reference => self
@@ -798,7 +780,8 @@ impl Model {
     pub fn plan(&self, kind: CalibrationKind) -> Result<CalibrationPlan, PlanError> {
         let cell = self.cell.as_ref().ok_or(PlanError::NotConnected)?;
         let commissioned = self
-            .commissioned
+            .commissioning
+            .sensor
             .as_ref()
             .ok_or(PlanError::NotCommissioned)?;
         if let Some(advice) = self.remount_blocks() {
@@ -864,7 +847,7 @@ impl Model {
         // What the flange carries during the run: the pin for commissioning, the tool for
         // the calibrations (the virtual cell's technician mounts it; on a robot the
         // tool-change prompt asked for it).
-        self.pin_on_flange = kind == RunKind::Commissioning;
+        self.commissioning.pin_on_flange = kind == RunKind::Commissioning;
         self.run = RunState::Running {
             kind,
             stop_requested: false,
@@ -891,7 +874,7 @@ impl Model {
         self.run = RunState::Idle;
         // The virtual cell's technician puts the tool back; on a robot the pin stays until
         // the reference's tool-change prompt.
-        self.pin_on_flange = self.on_robot();
+        self.commissioning.pin_on_flange = self.on_robot();
         let record = self.commissioning_record(
             result,
             "automatic sweep",
@@ -1000,7 +983,7 @@ impl Model {
                 self.run = RunState::Idle;
                 if kind == RunKind::Commissioning {
                     // As after a finished one: the virtual cell's technician puts the tool back.
-                    self.pin_on_flange = self.on_robot();
+                    self.commissioning.pin_on_flange = self.on_robot();
                 }
                 let line = format!("the {} stopped: {message}", kind.describe());
                 self.log_line(line.clone());
@@ -1026,22 +1009,8 @@ impl Model {
                 ) {
                     self.run = RunState::Idle;
                 }
-                self.jog_flange_mm = Some(flange_mm);
-                for edge in &edges {
-                    self.messages.log.push(format!(
-                        "{} beam {} at flange ({:.3}, {:.3}, {:.3}) mm",
-                        edge.beam,
-                        if edge.became_blocked {
-                            "blocked"
-                        } else {
-                            "clear again"
-                        },
-                        edge.flange.x,
-                        edge.flange.y,
-                        edge.flange.z
-                    ));
-                }
-                self.jog_edges.extend(edges);
+                self.commissioning
+                    .jogged(flange_mm, edges, &mut self.messages);
             }
             Event::Trace(trace) => self.troubleshoot.last_trace = Some(trace),
             // Kept by the shell (`record_effects`).

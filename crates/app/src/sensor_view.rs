@@ -88,7 +88,7 @@ impl Model {
     /// upright ([`upright_frame`]).
     pub fn sensor_estimate(&self) -> Option<SensorEstimate> {
         let cell = self.cell.as_ref()?;
-        let (frame, points, source, uncertainty_mm) = if let Some(c) = &self.commissioned {
+        let (frame, points, source, uncertainty_mm) = if let Some(c) = &self.commissioning.sensor {
             (
                 (!c.frame.z_axis_points_down()).then_some(c.frame)?,
                 c.points,
@@ -129,7 +129,7 @@ impl Model {
     /// The pin where the robot says the flange is now, in the sensor frame of `estimate`
     /// (`None` while a tool, not the pin, is on the flange).
     pub fn pin_on_sensor(&self, estimate: &SensorEstimate) -> Option<PinOnSensor> {
-        if !self.pin_on_flange {
+        if !self.commissioning.pin_on_flange {
             return None;
         }
         let cell = self.cell.as_ref()?;
@@ -161,7 +161,7 @@ impl Model {
 
     /// The point the manual capture is at now, as a target in the sensor frame.
     pub fn manual_target(&self, estimate: &SensorEstimate) -> (JogPoint, Point3<f64>) {
-        let point = self.manual.point;
+        let point = self.commissioning.manual.point;
         let sensor_from_base = estimate.frame.base_from_sensor.inverse();
         (point, sensor_from_base * estimate.points[point.index()])
     }

@@ -18,12 +18,16 @@ impl Model {
             cell: model.cell_choice.clone(),
             identifiers: model.identifiers.clone(),
             faults: model.faults,
-            commissioning: model.commissioned.as_ref().map(|c| StoredCommissioning {
-                points_mm: c.points.map(|p| [p.x, p.y, p.z]),
-                pin_detection_height_mm: c.pin_detection_height_mm,
-                measured_for: Some(c.measured_for.clone()),
-                remount_overridden: model.remount_overridden,
-            }),
+            commissioning: model
+                .commissioning
+                .sensor
+                .as_ref()
+                .map(|c| StoredCommissioning {
+                    points_mm: c.points.map(|p| [p.x, p.y, p.z]),
+                    pin_detection_height_mm: c.pin_detection_height_mm,
+                    measured_for: Some(c.measured_for.clone()),
+                    remount_overridden: model.commissioning.remount_overridden,
+                }),
             reference: model.calibrate.reference.as_ref().map(|r| StoredReference {
                 flange_from_tool: FrameMm::new(&r.flange_from_tool),
                 tip_detection_height_mm: r.tip_detection_height_mm,
@@ -73,8 +77,8 @@ impl Model {
         model.cell_choice = this.cell.clone();
         model.identifiers = this.identifiers.clone();
         model.faults = this.faults;
-        model.commissioned = commissioned;
-        model.remount_overridden = this
+        model.commissioning.sensor = commissioned;
+        model.commissioning.remount_overridden = this
             .commissioning
             .as_ref()
             .is_some_and(|c| c.remount_overridden);

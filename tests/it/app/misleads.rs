@@ -105,6 +105,7 @@ fn a_lateral_pass_with_the_pin_not_vertical_is_refused_with_the_limit_the_method
     jog_by(&mut model, &worker, [0.0, 16.0, 0.0]);
     jog_by(&mut model, &worker, [0.0, -16.0, 0.0]);
     let crossed = model
+        .commissioning
         .jog_edges
         .iter()
         .filter(|e| e.beam == tcfcal::geometry::Beam::X)
@@ -122,7 +123,7 @@ fn a_lateral_pass_with_the_pin_not_vertical_is_refused_with_the_limit_the_method
     assert!(why.contains("turned 90.000° from vertical"), "{why}");
     assert!(why.contains(&format!("{limit_deg:.4}°")), "{why}");
     assert!(why.contains("press Pin vertical"), "{why}");
-    assert!(model.manual.passes(JogPoint::A)[0].is_none());
+    assert!(model.commissioning.manual.passes(JogPoint::A)[0].is_none());
     model.messages.error = None;
 
     // With the pin vertical, the same pass is taken and lies on the true beam line.
@@ -142,7 +143,7 @@ fn a_lateral_pass_with_the_pin_not_vertical_is_refused_with_the_limit_the_method
     jog_by(&mut model, &worker, [0.0, -10.0, 0.0]);
     model.on_intent(Intent::CaptureManualPass, NOW);
     assert!(model.messages.error.is_none(), "{:?}", model.messages.error);
-    let lateral = model.manual.passes(JogPoint::A)[0].expect("taken");
+    let lateral = model.commissioning.manual.passes(JogPoint::A)[0].expect("taken");
     let mid = nalgebra::center(&lateral.blocked, &lateral.clear);
     // Seen from above, the pin axis crossed the beam's centre line there.
     let d = beam.direction.into_inner();
@@ -156,7 +157,7 @@ fn a_new_frame_that_differs_asks_keep_or_replace_and_every_commissioning_is_reco
     // Issue 21 point 2: a new frame (ε 97.5° for 88.0°) replaced the one in use and dropped
     // the reference without a question, and the commissioning was not in the history.
     let (mut model, worker) = commissioned_with_reference(nominal_cell());
-    let in_use = model.commissioned.clone().expect("commissioned");
+    let in_use = model.commissioning.sensor.clone().expect("commissioned");
 
     // The same sensor again, untouched: the frame agrees within its uncertainty; the
     // reference measured in it stays, and the commissioning is recorded.
@@ -206,7 +207,14 @@ fn a_new_frame_that_differs_asks_keep_or_replace_and_every_commissioning_is_reco
     );
     // The frame in use is still the one in use.
     assert!(
-        (model.commissioned.as_ref().expect("kept").frame.epsilon_rad - in_use.frame.epsilon_rad)
+        (model
+            .commissioning
+            .sensor
+            .as_ref()
+            .expect("kept")
+            .frame
+            .epsilon_rad
+            - in_use.frame.epsilon_rad)
             .abs()
             < 1e-3
     );
@@ -235,7 +243,14 @@ fn a_new_frame_that_differs_asks_keep_or_replace_and_every_commissioning_is_reco
     assert!(model.frame_change.is_none());
     assert!(model.calibrate.reference.is_some());
     assert!(
-        (model.commissioned.as_ref().expect("kept").frame.epsilon_rad - in_use.frame.epsilon_rad)
+        (model
+            .commissioning
+            .sensor
+            .as_ref()
+            .expect("kept")
+            .frame
+            .epsilon_rad
+            - in_use.frame.epsilon_rad)
             .abs()
             < 1e-3
     );
@@ -258,7 +273,7 @@ fn a_new_frame_that_differs_asks_keep_or_replace_and_every_commissioning_is_reco
         row.entry.note
     );
     assert_eq!(
-        model.commissioned.as_ref().map(|c| c.frame),
+        model.commissioning.sensor.as_ref().map(|c| c.frame),
         Some(new.frame)
     );
     assert!(model.calibrate.reference.is_none());
@@ -287,7 +302,8 @@ fn a_remount_verdict_blocks_the_runs_until_commissioned_again_or_overridden() {
         Duration::from_secs(60),
     );
     let verdict = model
-        .commissioned
+        .commissioning
+        .sensor
         .as_ref()
         .map(|c| c.perpendicularity.verdict);
     assert_eq!(verdict, Some(PerpendicularityVerdict::Remount));

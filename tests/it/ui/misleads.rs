@@ -28,7 +28,7 @@ fn a_remount_verdict_is_not_done_and_the_override_is_explicit() {
     harness.state_mut().apply(&ctx, Intent::SetBeamTurn(6.0));
     harness.state_mut().apply(&ctx, Intent::StartCommissioning);
     wait_until(&mut harness, Duration::from_secs(120), |app| {
-        app.model.commissioned.is_some() && !app.model.is_running()
+        app.model.commissioning.sensor.is_some() && !app.model.is_running()
     });
     go_to(&mut harness, "3 Perpendicularity");
     assert!(
@@ -54,12 +54,12 @@ fn a_remount_verdict_is_not_done_and_the_override_is_explicit() {
     harness.get_by_label("Override the verdict...").click();
     harness.run();
     assert!(
-        !harness.state().model.remount_overridden,
+        !harness.state().model.commissioning.remount_overridden,
         "overridden unasked"
     );
     harness.get_by_label("Override and allow the runs").click();
     harness.run();
-    assert!(harness.state().model.remount_overridden);
+    assert!(harness.state().model.commissioning.remount_overridden);
     assert!(
         harness
             .query_all_by_label_contains("Overridden: the runs measure in this frame")
