@@ -29,7 +29,7 @@ pub fn view(ui: &mut Ui, model: &Model, intents: &mut Vec<Intent>) {
         if model.calibrate.reference.is_none() {
             ui.label("Calibrate the reference tool first (screen 4).");
         }
-        if let Some(f) = model.faults.tool {
+        if let Some(f) = model.cell.faults.tool {
             ui.label(format!(
                 "virtual cell: the tool is bent ({:.1}, {:.1}) mm, {:.1}°, length {:+.1} mm",
                 f.lateral_offset_mm[0], f.lateral_offset_mm[1], f.tilt_deg, f.length_change_mm
@@ -333,7 +333,7 @@ fn result_panel(
         };
         if ui
             .add_enabled(
-                model.cell.is_some() && !model.is_running() && published.is_none(),
+                model.cell.connected.is_some() && !model.is_running() && published.is_none(),
                 egui::Button::new("Apply to robot"),
             )
             .on_hover_text(hover)

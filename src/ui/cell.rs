@@ -15,7 +15,7 @@ pub fn view(ui: &mut Ui, model: &Model, intents: &mut Vec<Intent>) {
         "Choose the robot to work with. The virtual cell needs no hardware: use it to learn the job.",
     );
     identifiers(ui, model, intents);
-    let mut choice = model.cell_choice.clone();
+    let mut choice = model.cell.choice.clone();
     let mut virtual_cell = matches!(choice, CellChoice::Virtual { .. });
     ui.horizontal(|ui| {
         if ui
@@ -66,7 +66,7 @@ pub fn view(ui: &mut Ui, model: &Model, intents: &mut Vec<Intent>) {
         }
         CellChoice::Ur(setup) => ur_form(ui, model, setup, intents),
     }
-    if choice != model.cell_choice {
+    if choice != model.cell.choice {
         intents.push(Intent::ChooseCell(choice));
     }
     ui.add_space(6.0);
@@ -87,7 +87,7 @@ pub fn view(ui: &mut Ui, model: &Model, intents: &mut Vec<Intent>) {
             .color(Color32::from_rgb(170, 100, 0)),
         );
     }
-    if let Some(cell) = &model.cell {
+    if let Some(cell) = &model.cell.connected {
         ui.label(RichText::new(format!("Connected: {}", cell.description)).strong());
         ui.label(format!(
             "Beams on inputs {} (X) and {} (Y), {}",
@@ -116,7 +116,7 @@ pub fn view(ui: &mut Ui, model: &Model, intents: &mut Vec<Intent>) {
                 }
             });
         }
-        if let Some(status) = &model.robot_status {
+        if let Some(status) = &model.cell.status {
             ui.label(format!(
                 "Now: robot {}, safety {}{}",
                 status.robot_mode,
@@ -129,15 +129,15 @@ pub fn view(ui: &mut Ui, model: &Model, intents: &mut Vec<Intent>) {
         }
         beam_leds(ui, model);
     }
-    if matches!(model.cell_choice, CellChoice::Ur(_)) {
+    if matches!(model.cell.choice, CellChoice::Ur(_)) {
         return;
     }
 
     ui.separator();
     ui.heading("Fault injection (virtual cell)");
     ui.label("Bend the nozzle or dirty a lens to see what the calibration and the checks find.");
-    let mut fault = model.faults.tool.unwrap_or_default();
-    let mut faulty = model.faults.tool.is_some();
+    let mut fault = model.cell.faults.tool.unwrap_or_default();
+    let mut faulty = model.cell.faults.tool.is_some();
     let mut changed = ui
         .checkbox(&mut faulty, "The tool is bent or worn")
         .changed();
@@ -172,7 +172,7 @@ pub fn view(ui: &mut Ui, model: &Model, intents: &mut Vec<Intent>) {
     if changed {
         intents.push(Intent::SetToolFault(faulty.then_some(fault)));
     }
-    let mut dirty = model.faults.dirty_lens;
+    let mut dirty = model.cell.faults.dirty_lens;
     ui.horizontal(|ui| {
         let a = ui.checkbox(&mut dirty[0], "Dirty lens on X").changed();
         let b = ui.checkbox(&mut dirty[1], "Dirty lens on Y").changed();
@@ -180,14 +180,14 @@ pub fn view(ui: &mut Ui, model: &Model, intents: &mut Vec<Intent>) {
             intents.push(Intent::SetDirtyLens(dirty));
         }
     });
-    let mut turn = model.faults.y_beam_turned_deg;
+    let mut turn = model.cell.faults.y_beam_turned_deg;
     if labelled_drag(ui, "Sensor knocked: Y beam turned by", &mut turn, 0.05, "°") {
         intents.push(Intent::SetBeamTurn(turn.clamp(-10.0, 10.0)));
     }
-    if model.faults.y_beam_turned_deg != 0.0 {
+    if model.cell.faults.y_beam_turned_deg != 0.0 {
         ui.label("A turned beam moves the crossing: commission the sensor again to see ε change.");
     }
-    let mut safety = model.faults.safety;
+    let mut safety = model.cell.faults.safety;
     ui.horizontal(|ui| {
         let label = ui.label("Safety system");
         egui::ComboBox::from_id_salt("trainer-safety")
@@ -200,17 +200,17 @@ pub fn view(ui: &mut Ui, model: &Model, intents: &mut Vec<Intent>) {
             .response
             .labelled_by(label.id);
     });
-    if safety != model.faults.safety {
+    if safety != model.cell.faults.safety {
         intents.push(Intent::SetSafety(safety));
     }
-    if !model.faults.safety.allows_motion() {
+    if !model.cell.faults.safety.allows_motion() {
         ui.label(format!(
             "The robot is held: {}. Set the safety system to normal to clear it.",
-            model.faults.safety.remedy()
+            model.cell.faults.safety.remedy()
         ));
     }
     if ui
-        .add_enabled(model.cell.is_some(), egui::Button::new("Pull the cable"))
+        .add_enabled(model.cell.connected.is_some(), egui::Button::new("Pull the cable"))
         .on_hover_text("The link to the virtual cell is lost, as when a robot's network cable is pulled: a run stops at once and says why; connect again afterwards")
         .clicked()
     {
@@ -356,7 +356,7 @@ fn ur_form(ui: &mut Ui, model: &Model, setup: &mut crate::app::UrSetup, intents:
     ui.label(
         RichText::new("Jog stations (pin vertical, cutting the beam near each point)").strong(),
     );
-    let connected = model.on_robot() && model.robot_status.is_some();
+    let connected = model.on_robot() && model.cell.status.is_some();
     egui::Grid::new("stations").striped(true).show(ui, |ui| {
         for (i, name) in crate::workflow::ur_setup::STATION_NAMES.iter().enumerate() {
             ui.label(*name);

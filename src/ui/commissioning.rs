@@ -59,14 +59,14 @@ pub fn view(ui: &mut Ui, model: &Model, intents: &mut Vec<Intent>) {
     ui.horizontal(|ui| {
         if start_button(
             ui,
-            model.cell.is_some() && !model.is_running(),
+            model.cell.connected.is_some() && !model.is_running(),
             "Start automatic sweep A to D",
         )
         .clicked()
         {
             intents.push(Intent::StartCommissioning);
         }
-        if model.cell.is_none() {
+        if model.cell.connected.is_none() {
             ui.label("Connect to a cell first (screen 1).");
         } else if !model.is_running()
             && let Some(turned) = model.pin_turned_from_vertical_deg()
@@ -208,7 +208,7 @@ fn jog_panel(
             }
         }
     });
-    let can = model.cell.is_some() && !model.is_running();
+    let can = model.cell.connected.is_some() && !model.is_running();
     ui.horizontal(|ui| {
         for (axis, name) in ["x", "y", "z"].iter().enumerate() {
             for (positive, sign) in [(false, "-"), (true, "+")] {
@@ -380,7 +380,7 @@ fn pin_readout(
 ) {
     use crate::app::sensor_view::PinMark;
     // Always two lines, so that nothing below moves when the pin is mounted or turned.
-    let flange = match &model.robot_status {
+    let flange = match &model.cell.status {
         Some(status) => {
             let f = status.base_from_flange.translation.vector;
             format!(

@@ -139,7 +139,7 @@ impl TcfcalApp {
     pub fn with_repaint(repaint: impl Fn() + Send + 'static, options: StartOptions) -> Self {
         let worker = Worker::spawn(repaint);
         let mut model = Model::new();
-        model.cell_choice = options.cell;
+        model.cell.choice = options.cell;
         let files = Executor::new(options.history, options.autosave);
         let restored = files.restore();
         let mut app = TcfcalApp {
@@ -400,7 +400,7 @@ impl TcfcalApp {
             &folder,
             what,
             extension,
-            &self.model.identifiers,
+            &self.model.cell.identifiers,
             crate::history::now_unix_s(),
         );
         let answer = match kind {
@@ -793,7 +793,7 @@ fn top_bar(ui: &mut Ui, model: &Model, intents: &mut Vec<Intent>) -> egui::Pos2 
                 ui.separator();
                 ui.label(RichText::new("tcfcal").strong().size(18.0));
                 let status = match &model.run {
-                    crate::app::RunState::Idle => match &model.cell {
+                    crate::app::RunState::Idle => match &model.cell.connected {
                         Some(_) => "connected, idle".to_string(),
                         None => "not connected".to_string(),
                     },

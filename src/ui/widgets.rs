@@ -46,7 +46,7 @@ pub(super) fn tcf_lines(
 
 pub(super) fn beam_leds(ui: &mut Ui, model: &Model) {
     ui.horizontal(|ui| {
-        let blocked = model.beams.map(|(_, b)| b);
+        let blocked = model.cell.beams.map(|(_, b)| b);
         for (i, name) in ["X beam", "Y beam"].into_iter().enumerate() {
             let (color, state) = match blocked {
                 Some(b) if b[i] => (Color32::from_rgb(230, 60, 40), "blocked"),
@@ -61,7 +61,8 @@ pub(super) fn beam_leds(ui: &mut Ui, model: &Model) {
         // The robot's rate as the worker counts it over every sample; the live buffer's
         // only when there is none yet (a run's buffer spans the gaps between jogs).
         let rate = model
-            .robot_status
+            .cell
+            .status
             .and_then(|s| s.rate_hz)
             .or_else(|| model.live.sample_rate_hz());
         if let Some(rate) = rate {
@@ -76,7 +77,7 @@ pub(super) fn truth_note(
     text: impl FnOnce(&crate::sim::GroundTruth) -> String,
 ) {
     if model.training
-        && let Some(truth) = model.cell.as_ref().and_then(|c| c.truth.as_ref())
+        && let Some(truth) = model.cell.connected.as_ref().and_then(|c| c.truth.as_ref())
     {
         ui.label(
             RichText::new(format!("ground truth: {}", text(truth)))
@@ -87,7 +88,7 @@ pub(super) fn truth_note(
 
 /// The names of cell, sensor and tool: history and reports are kept under them.
 pub(super) fn identifiers(ui: &mut Ui, model: &Model, intents: &mut Vec<Intent>) {
-    let mut ids = model.identifiers.clone();
+    let mut ids = model.cell.identifiers.clone();
     egui::Grid::new("identifiers")
         .num_columns(2)
         .show(ui, |ui| {
@@ -113,7 +114,7 @@ pub(super) fn identifiers(ui: &mut Ui, model: &Model, intents: &mut Vec<Intent>)
                 ui.end_row();
             }
         });
-    if ids != model.identifiers {
+    if ids != model.cell.identifiers {
         intents.push(Intent::SetIdentifiers(ids));
     }
     ui.add_space(6.0);

@@ -147,6 +147,7 @@ fn connect_ur(model: &mut Model, worker: &Worker, setup: UrSetup) -> RobotInfo {
     act(model, worker, Intent::Connect, Duration::from_secs(20));
     model
         .cell
+        .connected
         .as_ref()
         .and_then(|c| c.robot.clone())
         .unwrap_or_else(|| panic!("not connected: {:?}", model.messages.error))
@@ -155,12 +156,12 @@ fn connect_ur(model: &mut Model, worker: &Worker, setup: UrSetup) -> RobotInfo {
 /// Feeds the idle worker's news to the model until the robot's live state arrives.
 fn wait_for_robot_status(model: &mut Model, worker: &Worker) -> RobotStatus {
     let start = Instant::now();
-    while model.robot_status.is_none() && start.elapsed() < Duration::from_secs(5) {
+    while model.cell.status.is_none() && start.elapsed() < Duration::from_secs(5) {
         if let Some(event) = worker.wait(Duration::from_millis(50)) {
             model.on_event(event, NOW);
         }
     }
-    model.robot_status.expect("live robot state")
+    model.cell.status.expect("live robot state")
 }
 
 #[test]
@@ -282,7 +283,7 @@ fn a_refused_ur_connection_says_where_it_tried() {
     ));
     carry_out(&mut model, &worker, effects);
     settle(&mut model, &worker, Duration::from_secs(10));
-    assert!(model.cell.is_none());
+    assert!(model.cell.connected.is_none());
     let error = model.messages.error.clone().unwrap_or_default();
     assert!(
         error.contains("cannot connect to the robot at 127.0.0.1"),
@@ -340,7 +341,13 @@ fn on_a_ur_robot_runs_wait_for_the_tool_change_and_a_lost_link_stops_everything(
         "{robot:?}"
     );
     assert_eq!(robot.warning, None);
-    assert!(model.cell.as_ref().is_some_and(|c| c.truth.is_none()));
+    assert!(
+        model
+            .cell
+            .connected
+            .as_ref()
+            .is_some_and(|c| c.truth.is_none())
+    );
     // The live state arrives while idle.
     let status = wait_for_robot_status(&mut model, &worker);
     assert_eq!(status.robot_mode, tcfcal::robot::RobotMode::Running);
@@ -353,7 +360,7 @@ fn on_a_ur_robot_runs_wait_for_the_tool_change_and_a_lost_link_stops_everything(
     for i in 0..4 {
         assert!(model.on_intent(Intent::TeachStation(i), NOW).is_empty());
     }
-    let CellChoice::Ur(setup) = &model.cell_choice else {
+    let CellChoice::Ur(setup) = &model.cell.choice else {
         panic!("the cell changed")
     };
     let taught = setup.stations[3].expect("station D");
@@ -374,7 +381,7 @@ fn on_a_ur_robot_runs_wait_for_the_tool_change_and_a_lost_link_stops_everything(
     );
     // The same stations in metres are refused before anything moves, saying so.
     let mut in_metres = model.clone();
-    if let CellChoice::Ur(setup) = &mut in_metres.cell_choice {
+    if let CellChoice::Ur(setup) = &mut in_metres.cell.choice {
         for station in setup.stations.iter_mut().flatten() {
             for v in &mut station[..3] {
                 *v /= 1000.0;
@@ -414,13 +421,13 @@ fn on_a_ur_robot_runs_wait_for_the_tool_change_and_a_lost_link_stops_everything(
     // The controller dies: the idle worker reports the lost link at once.
     controller.inject(tcfcal::virtual_controller::Fault::Die);
     let start = Instant::now();
-    while model.cell.is_some() && start.elapsed() < Duration::from_secs(10) {
+    while model.cell.connected.is_some() && start.elapsed() < Duration::from_secs(10) {
         if let Some(event) = worker.wait(Duration::from_millis(50)) {
             model.on_event(event, NOW);
         }
     }
-    assert!(model.cell.is_none(), "the lost link did not show");
-    assert!(model.robot_status.is_none());
+    assert!(model.cell.connected.is_none(), "the lost link did not show");
+    assert!(model.cell.status.is_none());
     let error = model.messages.error.clone().unwrap_or_default();
     assert!(error.contains("link to the robot was lost"), "{error}");
     assert!(model.on_intent(Intent::StartCommissioning, NOW).is_empty());
@@ -539,7 +546,7 @@ fn unknown_scenario_is_refused_with_its_name() {
         NOW,
     );
     act(&mut model, &worker, Intent::Connect, Duration::from_secs(5));
-    assert!(model.cell.is_none());
+    assert!(model.cell.connected.is_none());
     assert!(
         model
             .messages
@@ -589,7 +596,7 @@ fn failed_run_shows_the_procedure_message() {
     model.on_event(Event::Trace(trace_with_error(message)), NOW);
     let effects = model.on_event(
         Event::Record(Box::new(tcfcal::workflow::RunRecord {
-            ids: model.identifiers.clone(),
+            ids: model.cell.identifiers.clone(),
             outcome: tcfcal::workflow::record::RunOutcome::Failed {
                 kind: tcfcal::workflow::record::RunKind::Calibration(CalibrationKind::Full),
                 error: message.into(),
@@ -663,7 +670,7 @@ fn lost_link_ends_the_run_and_forgets_the_cell() {
     };
     model.on_event(Event::LinkLost("cable pulled".into()), NOW);
     assert!(!model.is_running());
-    assert!(model.cell.is_none());
+    assert!(model.cell.connected.is_none());
     assert!(
         model
             .messages
@@ -686,7 +693,7 @@ fn the_job_on_the_virtual_cell_through_the_model() {
         Intent::Connect,
         Duration::from_secs(10),
     );
-    assert!(model.cell.is_some(), "{:?}", model.messages.error);
+    assert!(model.cell.connected.is_some(), "{:?}", model.messages.error);
 
     act(
         &mut model,
@@ -796,7 +803,7 @@ fn pulling_the_cable_mid_run_stops_it_and_says_so() {
     worker.cut_link();
     settle(&mut model, &worker, Duration::from_secs(20));
     assert!(model.commissioning.sensor.is_none());
-    assert!(model.cell.is_none());
+    assert!(model.cell.connected.is_none());
     assert!(
         model
             .messages
@@ -836,7 +843,7 @@ fn stop_mid_run_is_reported_as_the_operators() {
             .unwrap_or("")
             .contains("stopped by the operator")
     );
-    assert!(model.cell.is_some(), "a stop keeps the link");
+    assert!(model.cell.connected.is_some(), "a stop keeps the link");
 }
 
 #[test]
@@ -890,7 +897,7 @@ fn settings_change_the_model_without_effects() {
             .on_intent(Intent::SetToolFault(Some(fault)), NOW)
             .is_empty()
     );
-    assert_eq!(model.faults.tool, Some(fault));
+    assert_eq!(model.cell.faults.tool, Some(fault));
     assert!(model.unsaved);
     // Receiver faults go to the cell at once.
     assert!(matches!(
@@ -973,6 +980,7 @@ fn a_knocked_sensor_shows_in_the_beam_angle() {
     let commissioned = model.commissioning.sensor.clone().expect("commissioned");
     let truth = model
         .cell
+        .connected
         .as_ref()
         .and_then(|c| c.truth.as_ref())
         .map(|t| t.epsilon_rad.to_degrees())
@@ -1026,7 +1034,7 @@ fn a_jog_step_moves_the_flange_by_the_step() {
 fn renaming_the_tool_marks_the_session_unsaved_and_missing_names_are_listed() {
     let mut model = Model::new();
     assert_eq!(
-        model.identifiers.missing(),
+        model.cell.identifiers.missing(),
         vec!["cell name", "sensor name", "tool name"]
     );
     let ids = Identifiers {
@@ -1040,8 +1048,8 @@ fn renaming_the_tool_marks_the_session_unsaved_and_missing_names_are_listed() {
             .is_empty()
     );
     assert!(model.unsaved);
-    assert_eq!(model.identifiers, ids);
-    assert_eq!(model.identifiers.missing(), vec!["sensor name"]);
+    assert_eq!(model.cell.identifiers, ids);
+    assert_eq!(model.cell.identifiers.missing(), vec!["sensor name"]);
     // The same names again change nothing.
     model.unsaved = false;
     model.on_intent(Intent::SetIdentifiers(ids), NOW);
@@ -1114,6 +1122,7 @@ fn connected_nominal(seed: u64) -> (Model, Worker, tcfcal::sim::GroundTruth) {
     );
     let truth = model
         .cell
+        .connected
         .as_ref()
         .and_then(|c| c.truth.clone())
         .expect("the virtual cell's truth");
@@ -1246,7 +1255,7 @@ fn an_automatic_sweep_that_would_hit_a_smaller_housing_ends_before_the_move() {
         heads_from_crossing_mm: 60.0,
         ..Default::default()
     };
-    let cell = model.cell.as_mut().expect("connected");
+    let cell = model.cell.connected.as_mut().expect("connected");
     cell.sensor_body = small;
     let pin = cell.pin;
     act(
@@ -1276,7 +1285,7 @@ fn an_automatic_sweep_that_would_hit_a_smaller_housing_ends_before_the_move() {
 #[test]
 fn a_pin_turn_that_would_hit_the_housing_is_refused_with_the_lift_that_clears_it() {
     let (mut model, worker, truth) = connected_nominal(4);
-    let pin = model.cell.as_ref().expect("connected").pin;
+    let pin = model.cell.connected.as_ref().expect("connected").pin;
     let effects = model.on_intent(Intent::StartManualCapture, NOW);
     carry_out(&mut model, &worker, effects);
     jog_by(&mut model, &worker, [0.0, 0.0, 0.0]);
@@ -1288,7 +1297,7 @@ fn a_pin_turn_that_would_hit_the_housing_is_refused_with_the_lift_that_clears_it
     turn_pin(&mut model, &worker, PinAttitude::Vertical);
     let low = a.coords + nalgebra::Vector3::z() * (pin.length_mm - 60.0);
     jog_to(&mut model, &worker, low);
-    let held = model.robot_status.expect("live").base_from_flange;
+    let held = model.cell.status.expect("live").base_from_flange;
 
     // The jog view follows the tip, in the sensor frame.
     let estimate = model.sensor_estimate().expect("the virtual cell's targets");
@@ -1337,7 +1346,7 @@ fn a_pin_turn_that_would_hit_the_housing_is_refused_with_the_lift_that_clears_it
         })
         .expect("worker alive");
     jog_poses(&mut model, &worker);
-    let back = model.robot_status.expect("live").base_from_flange;
+    let back = model.cell.status.expect("live").base_from_flange;
     let moved = (back.translation.vector - held.translation.vector).norm();
     // A turn keeps the flange where it was, to the cell's reported-pose errors.
     assert!(moved < 0.5, "the turns moved the flange by {moved} mm");
@@ -1686,7 +1695,7 @@ fn a_connected_idle_robot_wakes_the_window_at_a_modest_rate_and_a_beam_change_sh
         Intent::Connect,
         Duration::from_secs(30),
     );
-    assert!(model.cell.is_some(), "{:?}", model.messages.error);
+    assert!(model.cell.connected.is_some(), "{:?}", model.messages.error);
 
     let watch = |model: &mut Model, for_s: f64| {
         let start = Instant::now();
@@ -1706,7 +1715,7 @@ fn a_connected_idle_robot_wakes_the_window_at_a_modest_rate_and_a_beam_change_sh
         "woken {woken} times in 3 s for a robot standing still"
     );
     // The model still has the latest status, not one 0.5 s old.
-    assert!(model.robot_status.is_some());
+    assert!(model.cell.status.is_some());
 
     // A dirty lens blocks the X beam at rest: the window is told, and shows it blocked.
     worker
@@ -1717,11 +1726,11 @@ fn a_connected_idle_robot_wakes_the_window_at_a_modest_rate_and_a_beam_change_sh
         .expect("worker alive");
     let before = wakes.load(Ordering::SeqCst);
     let start = Instant::now();
-    while wakes.load(Ordering::SeqCst) == before || !model.beams.is_some_and(|(_, b)| b[0]) {
+    while wakes.load(Ordering::SeqCst) == before || !model.cell.beams.is_some_and(|(_, b)| b[0]) {
         assert!(
             start.elapsed() < crate::hang_guard(Duration::from_secs(2)),
             "the blocked beam was not shown: {:?}",
-            model.beams
+            model.cell.beams
         );
         for event in worker.drain() {
             model.on_event(event, NOW);
@@ -1893,7 +1902,7 @@ fn a_renamed_tool_asks_whether_to_keep_or_drop_its_reference() {
     assert_eq!(reference_for.tool, "nozzle G2");
     assert_eq!(reference_for.site, "the virtual cell ideal, seed 3");
     assert!(!model.screen_measured_elsewhere(Screen::Reference));
-    let mut renamed = model.identifiers.clone();
+    let mut renamed = model.cell.identifiers.clone();
     renamed.tool = "nozzle G3".into();
     model.on_intent(Intent::SetIdentifiers(renamed), NOW);
     assert!(model.screen_measured_elsewhere(Screen::Reference));
@@ -1996,7 +2005,7 @@ fn connecting_to_another_cell_asks_about_the_sensor_frame() {
         Intent::Connect,
         Duration::from_secs(10),
     );
-    assert!(model.cell.is_some(), "{:?}", model.messages.error);
+    assert!(model.cell.connected.is_some(), "{:?}", model.messages.error);
     assert!(model.settings_awaiting_connect().is_empty());
     let asked = model.measured_elsewhere.clone().expect("asked at connect");
     assert!(
@@ -2022,7 +2031,7 @@ fn connecting_to_another_cell_asks_about_the_sensor_frame() {
 #[test]
 fn a_session_keeps_what_its_frame_and_reference_were_measured_for() {
     let (mut model, _worker) = commissioned_with_reference(fast_cell());
-    let mut renamed = model.identifiers.clone();
+    let mut renamed = model.cell.identifiers.clone();
     renamed.sensor = "S-18".into();
     model.on_intent(Intent::SetIdentifiers(renamed), NOW);
     let file = model.session_file();

@@ -962,7 +962,7 @@ fn a_write_failing_at_the_rename_keeps_the_old_bytes() {
 #[test]
 fn a_session_with_nan_in_a_pose_leaves_the_model_unchanged() {
     let mut model = tcfcal::app::Model::new();
-    model.identifiers.tool = "kept".into();
+    model.cell.identifiers.tool = "kept".into();
     let before = model.session_file();
     let mut bad = before.clone();
     bad.identifiers.tool = "replaced".into();

@@ -417,7 +417,7 @@ fn a_session_with_a_pin_length_in_metres_is_refused_at_connect() {
     let text = session.to_json();
     let opened = tcfcal::session::SessionFile::parse(&text, "s.json").unwrap();
     model.apply_session(&opened, "s.json").unwrap();
-    let why = match &model.cell_choice {
+    let why = match &model.cell.choice {
         tcfcal::workflow::CellChoice::Ur(setup) => setup.validate().unwrap_err(),
         other => panic!("the session's cell is {other:?}"),
     };

@@ -68,7 +68,7 @@ fn job() -> &'static Job {
         let result = run.result.expect("the recalibration succeeds");
         let report = CalibrationReport::new(&result);
         let mut model = Model::new();
-        model.identifiers = Identifiers {
+        model.cell.identifiers = Identifiers {
             cell: "Line 3 / station 120".into(),
             sensor: "XL-2000 SN 4711".into(),
             tool: "glue nozzle G2".into(),

@@ -58,7 +58,7 @@ fn connected_with(dialogs: VecDeque<std::path::PathBuf>) -> Harness<'static, Tcf
     let ctx = harness.ctx.clone();
     harness.state_mut().apply(&ctx, Intent::Connect);
     step_until(&mut harness, Duration::from_secs(30), |app| {
-        app.model.cell.is_some() && !app.model.is_running()
+        app.model.cell.connected.is_some() && !app.model.is_running()
     });
     harness
 }

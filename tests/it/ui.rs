@@ -110,7 +110,7 @@ fn the_whole_job_through_the_window() {
     harness.run();
     harness.get_by_label("Connect / test connection").click();
     wait_until(&mut harness, Duration::from_secs(10), |app| {
-        app.model.cell.is_some()
+        app.model.cell.connected.is_some()
     });
     assert!(
         harness
@@ -172,7 +172,7 @@ fn the_whole_job_through_the_window() {
     harness.run();
     harness.get_by_label("Typical bent nozzle").click();
     harness.run();
-    assert!(harness.state().model.faults.tool.is_some());
+    assert!(harness.state().model.cell.faults.tool.is_some());
 
     // 5 Calibrate: the preview is there before anything moves, then the result.
     go_to(&mut harness, "5 Calibrate / Check");
@@ -525,10 +525,11 @@ fn the_job_on_a_ur_robot_through_the_window() {
     assert!(harness.query_by_label_contains("not taught").is_none());
     harness.get_by_label("Connect / test connection").click();
     wait_until(&mut harness, Duration::from_secs(20), |app| {
-        app.model.cell.is_some() && app.model.robot_status.is_some_and(|s| s.rate_hz.is_some())
+        app.model.cell.connected.is_some()
+            && app.model.cell.status.is_some_and(|s| s.rate_hz.is_some())
     });
     // The RTDE rate of an e-Series controller, measured in robot time.
-    let rate = harness.state().model.robot_status.and_then(|s| s.rate_hz);
+    let rate = harness.state().model.cell.status.and_then(|s| s.rate_hz);
     assert!(rate.is_some_and(|r| (r - 500.0).abs() < 25.0), "{rate:?}");
     for shown in [
         "UR10",
@@ -818,7 +819,7 @@ fn a_history_that_cannot_be_written_is_an_error_on_screen() {
     );
     harness.state_mut().apply(&ctx, Intent::Connect);
     wait_until(&mut harness, Duration::from_secs(10), |app| {
-        app.model.cell.is_some()
+        app.model.cell.connected.is_some()
     });
     harness.state_mut().apply(&ctx, Intent::StartCommissioning);
     // The same allowance as `wait_until`'s: on a loaded machine the commissioning alone took
@@ -921,8 +922,8 @@ fn without_file_dialogs_saves_go_to_a_named_file_and_say_where() {
     };
     let mut harness = harness_with(options);
     harness.run();
-    harness.state_mut().model.identifiers.cell = "Line 3 / st 120".into();
-    harness.state_mut().model.identifiers.tool = "glue nozzle G2".into();
+    harness.state_mut().model.cell.identifiers.cell = "Line 3 / st 120".into();
+    harness.state_mut().model.cell.identifiers.tool = "glue nozzle G2".into();
     harness.get_by_label("Save session...").click();
     harness.run();
     let saved: Vec<PathBuf> = std::fs::read_dir(&fallback)
@@ -953,7 +954,7 @@ fn without_file_dialogs_saves_go_to_a_named_file_and_say_where() {
 
     // An open asks for the path in a field of its own, starting in the fallback folder
     // (the name changed behind the model's back, so no "discard unsaved changes?" first).
-    harness.state_mut().model.identifiers.tool = "changed since".into();
+    harness.state_mut().model.cell.identifiers.tool = "changed since".into();
     harness.get_by_label("Open session...").click();
     harness.run();
     assert!(harness.query_by_label("Open a session").is_some());
@@ -974,7 +975,7 @@ fn without_file_dialogs_saves_go_to_a_named_file_and_say_where() {
     harness.run();
     let model = &harness.state().model;
     assert_eq!(
-        model.identifiers.tool, "glue nozzle G2",
+        model.cell.identifiers.tool, "glue nozzle G2",
         "{:?}",
         model.messages.error
     );
@@ -988,12 +989,12 @@ fn the_virtual_cells_faults_come_back_with_the_autosave_and_act_on_connect() {
     let dir = temp_dir("autosave-faults");
     let autosave = dir.join("autosave.tcfcal.json");
     let mut model = tcfcal::app::Model::new();
-    model.cell_choice = CellChoice::Virtual {
+    model.cell.choice = CellChoice::Virtual {
         scenario: "ideal".into(),
         seed: 5,
         speed_factor: None,
     };
-    model.faults = tcfcal::app::InjectedFaults {
+    model.cell.faults = tcfcal::app::InjectedFaults {
         tool: Some(tcfcal::sim::ToolFault {
             lateral_offset_mm: [1.0, -0.5],
             tilt_deg: 1.5,
@@ -1016,8 +1017,8 @@ fn the_virtual_cells_faults_come_back_with_the_autosave_and_act_on_connect() {
     };
     let mut harness = harness_with(options);
     harness.run();
-    assert_eq!(harness.state().model.faults, model.faults);
-    assert_eq!(harness.state().model.cell_choice, model.cell_choice);
+    assert_eq!(harness.state().model.cell.faults, model.cell.faults);
+    assert_eq!(harness.state().model.cell.choice, model.cell.choice);
     // The screens show them, and connecting puts them in the cell: the X lens reads blocked.
     go_to(&mut harness, "5 Calibrate / Check");
     assert!(
@@ -1029,6 +1030,7 @@ fn the_virtual_cells_faults_come_back_with_the_autosave_and_act_on_connect() {
     harness.get_by_label("Connect / test connection").click();
     wait_until(&mut harness, Duration::from_secs(10), |app| {
         app.model
+            .cell
             .beams
             .is_some_and(|(_, blocked)| blocked == [true, false])
     });
@@ -1047,7 +1049,7 @@ fn a_renamed_tool_asks_keep_or_drop_before_the_next_run() {
     harness.run();
     harness.get_by_label("Connect / test connection").click();
     wait_until(&mut harness, Duration::from_secs(10), |app| {
-        app.model.cell.is_some()
+        app.model.cell.connected.is_some()
     });
     // Changed after connecting: the screen says a Connect applies it.
     harness
@@ -1181,7 +1183,7 @@ fn the_jog_view_follows_the_pin_and_warns_before_a_sweep_with_it_turned() {
     let mut harness = harness(VecDeque::new());
     harness.get_by_label("Connect / test connection").click();
     wait_until(&mut harness, Duration::from_secs(30), |app| {
-        app.model.cell.is_some()
+        app.model.cell.connected.is_some()
     });
     go_to(&mut harness, "2 Sensor commissioning");
     harness
@@ -1191,7 +1193,7 @@ fn the_jog_view_follows_the_pin_and_warns_before_a_sweep_with_it_turned() {
     let pin_buttons_at = harness.get_by_label("Pin vertical").rect();
     harness.get_by_label("Start manual capture").click();
     wait_until(&mut harness, Duration::from_secs(10), |app| {
-        app.model.robot_status.is_some()
+        app.model.cell.status.is_some()
     });
     // The readout appearing moves nothing under the pointer.
     assert_eq!(harness.get_by_label("Pin vertical").rect(), pin_buttons_at);
@@ -1201,16 +1203,25 @@ fn the_jog_view_follows_the_pin_and_warns_before_a_sweep_with_it_turned() {
         .state()
         .model
         .cell
+        .connected
         .as_ref()
         .and_then(|c| c.truth.clone())
         .expect("truth");
     let flange = harness
         .state()
         .model
-        .robot_status
+        .cell
+        .status
         .expect("live")
         .base_from_flange;
-    let pin = harness.state().model.cell.as_ref().expect("connected").pin;
+    let pin = harness
+        .state()
+        .model
+        .cell
+        .connected
+        .as_ref()
+        .expect("connected")
+        .pin;
     let tip = truth.base_from_sensor.inverse()
         * (flange * nalgebra::Point3::new(0.0, 0.0, pin.length_mm));
     assert!(

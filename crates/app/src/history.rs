@@ -143,14 +143,14 @@ impl Model {
         how: &str,
         trace: Option<Box<TraceFile>>,
     ) -> Record {
-        let mut entry = Entry::commissioning(result, &self.identifiers, 0);
+        let mut entry = Entry::commissioning(result, &self.cell.identifiers, 0);
         entry.note = format!("{how}: {}", entry.note);
         Record { entry, trace }
     }
 
     /// The history row of an overridden RE-MOUNT verdict: no measurement, the decision.
     pub(super) fn override_record(&self, advice: &str) -> Record {
-        let mut entry = Entry::failed(EntryKind::Commissioning, "", &self.identifiers, 0);
+        let mut entry = Entry::failed(EntryKind::Commissioning, "", &self.cell.identifiers, 0);
         entry.error = None;
         entry.verdict = tcfcal_history::Verdict::Outside;
         entry.note = format!(

@@ -70,11 +70,11 @@ impl Model {
             // The virtual cell's faults.
             Intent::SetToolFault(fault) => self.set_tool_fault(fault),
             Intent::SetDirtyLens(dirty) => {
-                self.faults.dirty_lens = dirty;
-                vec![Effect::Worker(Command::SetFaults(self.faults))]
+                self.cell.faults.dirty_lens = dirty;
+                vec![Effect::Worker(Command::SetFaults(self.cell.faults))]
             }
             Intent::PullCable => {
-                if self.cell.is_none() || self.on_robot() {
+                if self.cell.connected.is_none() || self.on_robot() {
                     return self.refuse(
                         "the cable is pulled on the virtual cell only (a robot's by hand): connect to the virtual cell first",
                     );
@@ -83,12 +83,12 @@ impl Model {
                 vec![Effect::PullCable]
             }
             Intent::SetBeamTurn(deg) => {
-                self.faults.y_beam_turned_deg = deg;
-                vec![Effect::Worker(Command::SetFaults(self.faults))]
+                self.cell.faults.y_beam_turned_deg = deg;
+                vec![Effect::Worker(Command::SetFaults(self.cell.faults))]
             }
             Intent::SetSafety(status) => {
-                self.faults.safety = status;
-                vec![Effect::Worker(Command::SetFaults(self.faults))]
+                self.cell.faults.safety = status;
+                vec![Effect::Worker(Command::SetFaults(self.cell.faults))]
             }
             // Settings.
             Intent::SetCalibrationKind(kind) => {
@@ -153,18 +153,18 @@ impl Model {
         if self.is_running() {
             return self.refuse("stop the run before changing the cell");
         }
-        self.cell_choice = choice;
+        self.cell.choice = choice;
         Vec::new()
     }
 
     fn set_identifiers(&mut self, identifiers: super::Identifiers) -> Vec<Effect> {
-        if identifiers != self.identifiers
+        if identifiers != self.cell.identifiers
             && let Some(why) = self.run_in_the_way("renaming the cell, sensor or tool")
         {
             return self.refuse(&why);
         }
-        if identifiers != self.identifiers {
-            self.identifiers = identifiers;
+        if identifiers != self.cell.identifiers {
+            self.cell.identifiers = identifiers;
             self.unsaved = true;
         }
         Vec::new()
@@ -174,20 +174,20 @@ impl Model {
         if self.is_running() {
             return self.refuse("stop the run before connecting again");
         }
-        let command = match &self.cell_choice {
+        let command = match &self.cell.choice {
             CellChoice::Ur(setup) => match setup.validate() {
                 Ok(connection) => Command::ConnectUr(Box::new(connection)),
                 Err(why) => return self.refuse(&why),
             },
             CellChoice::Virtual { .. } => Command::Connect {
-                choice: self.cell_choice.clone(),
-                faults: self.faults,
+                choice: self.cell.choice.clone(),
+                faults: self.cell.faults,
             },
         };
         self.run = RunState::Connecting;
         self.messages.error = None;
-        self.cell = None;
-        self.robot_status = None;
+        self.cell.connected = None;
+        self.cell.status = None;
         self.tool_change = None;
         self.log_line("connecting");
         vec![Effect::Worker(command)]
@@ -200,11 +200,11 @@ impl Model {
         let Some(name) = crate::workflow::ur_setup::STATION_NAMES.get(index) else {
             return self.refuse("there are only the jog stations A, B, C and D");
         };
-        let CellChoice::Ur(setup) = &mut self.cell_choice else {
+        let CellChoice::Ur(setup) = &mut self.cell.choice else {
             return self
                 .refuse("jog stations are taught on a UR robot (choose UR robot on screen 1)");
         };
-        let Some(status) = self.robot_status.filter(|_| self.cell.is_some()) else {
+        let Some(status) = self.cell.status.filter(|_| self.cell.connected.is_some()) else {
             return self
                 .refuse("connect to the robot first: the station is where its flange is now");
         };
@@ -222,7 +222,7 @@ impl Model {
         if let Some(why) = self.run_in_the_way("loading the jog stations") {
             return self.refuse(&why);
         }
-        if !matches!(self.cell_choice, CellChoice::Ur(_)) {
+        if !matches!(self.cell.choice, CellChoice::Ur(_)) {
             return self.refuse("jog stations are for a UR robot (choose UR robot on screen 1)");
         }
         vec![Effect::OpenStationsDialog]
@@ -235,7 +235,8 @@ impl Model {
         if let Some(why) = self.question_pending() {
             return self.refuse(why);
         }
-        let Some((pin, housing)) = self.cell.as_ref().map(|c| (c.pin, c.sensor_body)) else {
+        let Some((pin, housing)) = self.cell.connected.as_ref().map(|c| (c.pin, c.sensor_body))
+        else {
             return self.refuse("connect to a cell first (screen 1)");
         };
         if let Some(why) = self.pin_left_turned() {
@@ -247,11 +248,11 @@ impl Model {
                 Command::Commission {
                     robot: None,
                     housing,
-                    ids: self.identifiers.clone(),
+                    ids: self.cell.identifiers.clone(),
                 },
             );
         }
-        let stations = match &self.cell_choice {
+        let stations = match &self.cell.choice {
             CellChoice::Ur(setup) => setup.jog_stations(),
             CellChoice::Virtual { .. } => {
                 Err("the cell choice changed to the virtual cell; connect again".into())
@@ -281,7 +282,7 @@ impl Model {
                     first_move,
                 })),
                 housing,
-                ids: self.identifiers.clone(),
+                ids: self.cell.identifiers.clone(),
             },
         )
     }
@@ -309,7 +310,7 @@ impl Model {
         // suffers afterwards.
         let fault = match kind {
             CalibrationKind::Reference => None,
-            _ => self.faults.tool,
+            _ => self.cell.faults.tool,
         };
         let ask = match kind {
             CalibrationKind::Reference => {
@@ -325,7 +326,7 @@ impl Model {
             Command::Calibrate {
                 plan: Box::new(plan),
                 tool_fault: fault,
-                ids: self.identifiers.clone(),
+                ids: self.cell.identifiers.clone(),
             },
         )
     }
@@ -408,7 +409,7 @@ impl Model {
         if self.is_running() {
             return self.refuse("a run is in progress");
         }
-        if self.cell.is_none() {
+        if self.cell.connected.is_none() {
             return self.refuse("the robot is not connected any more; connect again (screen 1)");
         }
         self.log_line(format!("technician: done ({})", change.ask));
@@ -419,7 +420,7 @@ impl Model {
         if self.is_running() {
             return self.refuse("wait for the motion to end, or press Stop");
         }
-        if self.cell.is_none() {
+        if self.cell.connected.is_none() {
             return self.refuse("connect to a cell first (screen 1)");
         }
         let mut delta_mm = [0.0; 3];
@@ -439,7 +440,7 @@ impl Model {
         if self.is_running() {
             return self.refuse("a run is in progress");
         }
-        if self.cell.is_none() {
+        if self.cell.connected.is_none() {
             return self.refuse("connect to a cell first (screen 1)");
         }
         self.commissioning.manual = ManualCapture {
@@ -474,10 +475,10 @@ impl Model {
         if self.is_running() {
             return self.refuse("wait for the motion to end, or press Stop");
         }
-        let Some(pin) = self.cell.as_ref().map(|c| c.pin) else {
+        let Some(pin) = self.cell.connected.as_ref().map(|c| c.pin) else {
             return self.refuse("connect to a cell first (screen 1)");
         };
-        let Some(flange) = self.robot_status.as_ref().map(|s| s.base_from_flange) else {
+        let Some(flange) = self.cell.status.as_ref().map(|s| s.base_from_flange) else {
             return self.refuse("the robot's position is not known yet; wait for its samples");
         };
         // The pin swings about the flange: checked against the housing all the way round.
@@ -508,7 +509,7 @@ impl Model {
     }
 
     fn set_tool_fault(&mut self, fault: Option<ToolFault>) -> Vec<Effect> {
-        self.faults.tool = fault;
+        self.cell.faults.tool = fault;
         self.unsaved = true;
         Vec::new()
     }
@@ -539,7 +540,7 @@ impl Model {
         let Some(last) = &self.calibrate.last else {
             return self.refuse("there is no result to apply");
         };
-        if self.cell.is_none() {
+        if self.cell.connected.is_none() {
             return self
                 .refuse("connect to the robot first (screen 1): the TCF goes to its program");
         }
@@ -566,7 +567,7 @@ impl Model {
     /// Takes the jog edges of the current manual pass as its sweep (`procedure::jog`
     /// checks it); with all four points, offers the frame they give.
     fn capture_manual_pass(&mut self) -> Vec<Effect> {
-        let Some(pin) = self.cell.as_ref().map(|c| c.pin) else {
+        let Some(pin) = self.cell.connected.as_ref().map(|c| c.pin) else {
             return self.refuse("connect to a cell first (screen 1)");
         };
         let (point, pass) = (

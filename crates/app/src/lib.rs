@@ -16,6 +16,7 @@ use tcfcal_sim as sim;
 use tcfcal_ur as ur;
 
 pub mod calibrate;
+pub mod cell;
 pub mod commissioning;
 pub mod executor;
 pub mod history;
@@ -45,6 +46,7 @@ pub use crate::workflow::{
     MeasuredFor, ReferenceTool,
 };
 pub use calibrate::{CalibrateScreen, Finished};
+pub use cell::CellScreen;
 pub use commissioning::CommissioningScreen;
 pub use history::{HistoryRow, HistoryScreen, Record};
 pub use messages::Messages;
@@ -410,25 +412,17 @@ pub enum Effect {
 #[derive(Debug, Clone)]
 pub struct Model {
     pub screen: Screen,
-    pub cell_choice: CellChoice,
-    pub identifiers: Identifiers,
-    pub cell: Option<CellInfo>,
-    pub faults: InjectedFaults,
+    /// Screen 1: the cell chosen, the names, the faults, the connected cell.
+    pub cell: CellScreen,
     pub live: LiveBuffers,
     pub run: RunState,
-    /// The latest beam states (X, Y blocked) and when they were read.
-    pub beams: Option<(f64, [bool; 2])>,
     pub training: bool,
     /// The error, the notice of the last file written, the log.
     pub messages: Messages,
     /// Whether something changed since the session was last saved or opened.
     pub unsaved: bool,
-    /// The robot's live state while connected (mode, safety, flange, sample rate).
-    pub robot_status: Option<RobotStatus>,
     /// A run waiting for the technician's tool change ("Continue").
     pub tool_change: Option<ToolChange>,
-    /// The cell choice the connected cell was connected with (what a measurement is for).
-    pub connected_with: Option<CellChoice>,
     /// Waiting for keep-or-drop: the frame or reference belongs to another cell, sensor or tool.
     pub measured_elsewhere: Option<MeasuredElsewhere>,
     /// Waiting for keep-or-replace: a new commissioning differs from the frame in use.
@@ -452,19 +446,13 @@ impl Model {
     pub fn new() -> Self {
         Model {
             screen: Screen::Cell,
-            cell_choice: CellChoice::default(),
-            identifiers: Identifiers::default(),
-            cell: None,
-            faults: InjectedFaults::default(),
+            cell: CellScreen::default(),
             live: LiveBuffers::default(),
             run: RunState::Idle,
-            beams: None,
             training: false,
             messages: Messages::default(),
             unsaved: false,
-            robot_status: None,
             tool_change: None,
-            connected_with: None,
             measured_elsewhere: None,
             frame_change: None,
             history: HistoryScreen::default(),
@@ -540,22 +528,22 @@ impl Model {
 
     /// The cell a measurement made now is for: the connected one (else the chosen one).
     pub fn site(&self) -> String {
-        match (&self.cell, &self.connected_with) {
+        match (&self.cell.connected, &self.cell.connected_with) {
             (Some(_), Some(choice)) => choice.site(),
-            _ => self.cell_choice.site(),
+            _ => self.cell.choice.site(),
         }
     }
 
     /// What a measurement made now belongs to: screen 1's names and the connected cell.
     pub fn measured_now(&self) -> MeasuredFor {
-        MeasuredFor::new(&self.identifiers, &self.site())
+        MeasuredFor::new(&self.cell.identifiers, &self.site())
     }
 
     /// The connection settings on screen 1 that differ from the connected cell's and wait
     /// for a Connect ("scenario", "speed", "address", ...); empty when not connected.
     pub fn settings_awaiting_connect(&self) -> Vec<&'static str> {
-        match (&self.cell, &self.connected_with) {
-            (Some(_), Some(connected)) => self.cell_choice.differs_from_connected(connected),
+        match (&self.cell.connected, &self.cell.connected_with) {
+            (Some(_), Some(connected)) => self.cell.choice.differs_from_connected(connected),
             _ => Vec::new(),
         }
     }
@@ -594,7 +582,7 @@ impl Model {
     /// The TCF the connected robot's program uses, as far as tcfcal knows: the last one
     /// published to this cell, else the taught one. `None` while not connected.
     pub fn robot_tcf(&self) -> Option<RobotTcf> {
-        let cell = self.cell.as_ref()?;
+        let cell = self.cell.connected.as_ref()?;
         let site = self.site();
         Some(match &self.calibrate.published {
             Some(p) if p.site == site => RobotTcf {
@@ -625,7 +613,10 @@ impl Model {
 
     /// Whether the connected cell is a real (or virtual-controller) UR robot.
     pub fn on_robot(&self) -> bool {
-        self.cell.as_ref().is_some_and(|c| c.robot.is_some())
+        self.cell
+            .connected
+            .as_ref()
+            .is_some_and(|c| c.robot.is_some())
     }
 
     /// Starts `command` at once on the virtual cell, or asks for the tool change first on a
@@ -647,12 +638,12 @@ impl Model {
     pub fn commissioning_first_move(
         &self,
     ) -> Option<Result<crate::procedure::stations_check::FirstMove, String>> {
-        let cell = self.cell.as_ref()?;
+        let cell = self.cell.connected.as_ref()?;
         let robot = cell.robot.as_ref()?;
-        let CellChoice::Ur(setup) = &self.cell_choice else {
+        let CellChoice::Ur(setup) = &self.cell.choice else {
             return None;
         };
-        let flange = self.robot_status.as_ref()?.base_from_flange;
+        let flange = self.cell.status.as_ref()?.base_from_flange;
         let stations = match setup.jog_stations() {
             Ok(stations) => stations,
             Err(why) => return Some(Err(why)),
@@ -700,7 +691,7 @@ impl Model {
     pub fn next_step(&self) -> &'static str {
         if self.is_running() {
             "Wait for the run to finish, or press Stop."
-        } else if self.cell.is_none() {
+        } else if self.cell.connected.is_none() {
             "Choose the cell and press Connect."
         } else if self.commissioning.sensor.is_none() {
             "Mount the pin and commission the sensor (points A to D)."
@@ -718,7 +709,7 @@ impl Model {
     /// Whether a screen has what it needs to be useful (for the navigation marks).
     pub fn screen_done(&self, screen: Screen) -> bool {
         match screen {
-            Screen::Cell => self.cell.is_some(),
+            Screen::Cell => self.cell.connected.is_some(),
             Screen::Commissioning => self.commissioning.sensor.is_some(),
             // A RE-MOUNT verdict is not done: the sensor must be re-aligned first.
             Screen::Perpendicularity => {
@@ -778,7 +769,11 @@ impl Model {
 
     /// The plan the next calibration of `kind` would run, if the cell is ready for it.
     pub fn plan(&self, kind: CalibrationKind) -> Result<CalibrationPlan, PlanError> {
-        let cell = self.cell.as_ref().ok_or(PlanError::NotConnected)?;
+        let cell = self
+            .cell
+            .connected
+            .as_ref()
+            .ok_or(PlanError::NotConnected)?;
         let commissioned = self
             .commissioning
             .sensor
@@ -896,8 +891,8 @@ impl Model {
                 if info.robot.is_none() {
                     self.calibrate.published = None;
                 }
-                self.cell = Some(*info);
-                self.connected_with = Some(self.cell_choice.clone());
+                self.cell.connected = Some(*info);
+                self.cell.connected_with = Some(self.cell.choice.clone());
                 self.run = RunState::Idle;
                 self.unsaved = true;
                 // A frame commissioned on another cell is wrong here: ask at once.
@@ -918,8 +913,7 @@ impl Model {
                 blocked,
                 status,
             } => {
-                self.beams = Some((time_s, blocked));
-                self.robot_status = Some(status);
+                self.cell.beams_read(time_s, blocked, status);
             }
             Event::PublishFailed(why) => {
                 let line = format!(
@@ -960,7 +954,7 @@ impl Model {
             }
             Event::Samples(samples) => {
                 if let Some(last) = samples.last() {
-                    self.beams = Some((last.time_s, last.blocked));
+                    self.cell.beams = Some((last.time_s, last.blocked));
                 }
                 self.live.samples.extend(samples);
             }
@@ -994,9 +988,8 @@ impl Model {
                     format!("the link to the robot was lost: {reason}; reconnect (screen 1)");
                 self.log_line(line.clone());
                 self.messages.error = Some(line);
-                self.cell = None;
+                self.cell.link_lost();
                 self.run = RunState::Idle;
-                self.robot_status = None;
                 self.tool_change = None;
             }
             Event::Jogged { flange_mm, edges } => {

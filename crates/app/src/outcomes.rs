@@ -142,7 +142,7 @@ impl Model {
                         self.log_line(format!(
                             "session opened from {source}; connect to the cell to go on"
                         ));
-                        self.cell = None;
+                        self.cell.connected = None;
                     }
                     Err(e) => {
                         self.messages.error = Some(format!("the session was not opened: {e}"))
@@ -216,7 +216,7 @@ impl Model {
 
     /// The jog stations read from a file go into the UR form.
     fn stations_read(&mut self, source: &str, stations: Result<[JogStation; 4], FileError>) {
-        match (stations, &mut self.cell_choice) {
+        match (stations, &mut self.cell.choice) {
             (Ok(stations), CellChoice::Ur(setup)) => {
                 for (slot, station) in setup.stations.iter_mut().zip(&stations) {
                     *slot = Some(crate::ur::pendant::values_of_pose(

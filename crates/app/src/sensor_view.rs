@@ -87,7 +87,7 @@ impl Model {
     /// before connecting, on a robot without jog stations, or for a frame that is not
     /// upright ([`upright_frame`]).
     pub fn sensor_estimate(&self) -> Option<SensorEstimate> {
-        let cell = self.cell.as_ref()?;
+        let cell = self.cell.connected.as_ref()?;
         let (frame, points, source, uncertainty_mm) = if let Some(c) = &self.commissioning.sensor {
             (
                 (!c.frame.z_axis_points_down()).then_some(c.frame)?,
@@ -95,7 +95,7 @@ impl Model {
                 EstimateSource::Commissioned,
                 COMMISSIONED_UNCERTAINTY_MM,
             )
-        } else if let (Some(_), CellChoice::Ur(setup)) = (&cell.robot, &self.cell_choice) {
+        } else if let (Some(_), CellChoice::Ur(setup)) = (&cell.robot, &self.cell.choice) {
             let stations = setup.jog_stations().ok()?;
             let (frame, points) = estimate_from_stations(&stations, &cell.pin)?;
             (
@@ -132,8 +132,8 @@ impl Model {
         if !self.commissioning.pin_on_flange {
             return None;
         }
-        let cell = self.cell.as_ref()?;
-        let flange = self.robot_status.as_ref()?.base_from_flange;
+        let cell = self.cell.connected.as_ref()?;
+        let flange = self.cell.status.as_ref()?.base_from_flange;
         Some(pin_on_sensor(
             &estimate.frame.base_from_sensor.inverse(),
             &flange,
@@ -144,7 +144,7 @@ impl Model {
     /// How far the pin (flange z) is turned from straight down, degrees, when more than
     /// [`PIN_VERTICAL_DEG`]; `None` when it is vertical or the robot's pose is not known yet.
     pub fn pin_turned_from_vertical_deg(&self) -> Option<f64> {
-        let deg = from_vertical_deg(&self.robot_status.as_ref()?.base_from_flange);
+        let deg = from_vertical_deg(&self.cell.status.as_ref()?.base_from_flange);
         (deg > PIN_VERTICAL_DEG).then_some(deg)
     }
 

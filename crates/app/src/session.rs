@@ -15,9 +15,9 @@ impl Model {
         SessionFile {
             format: tcfcal_job::session::FORMAT.into(),
             version: tcfcal_job::session::VERSION,
-            cell: model.cell_choice.clone(),
-            identifiers: model.identifiers.clone(),
-            faults: model.faults,
+            cell: model.cell.choice.clone(),
+            identifiers: model.cell.identifiers.clone(),
+            faults: model.cell.faults,
             commissioning: model
                 .commissioning
                 .sensor
@@ -74,9 +74,9 @@ impl Model {
                 .clone()
                 .unwrap_or_else(|| this.measured_for_of_old_files()),
         });
-        model.cell_choice = this.cell.clone();
-        model.identifiers = this.identifiers.clone();
-        model.faults = this.faults;
+        model.cell.choice = this.cell.clone();
+        model.cell.identifiers = this.identifiers.clone();
+        model.cell.faults = this.faults;
         model.commissioning.sensor = commissioned;
         model.commissioning.remount_overridden = this
             .commissioning
@@ -112,15 +112,15 @@ mod tests {
     #[test]
     fn an_empty_session_round_trips() {
         let mut model = Model::new();
-        model.identifiers.tool = "glue nozzle G2".into();
+        model.cell.identifiers.tool = "glue nozzle G2".into();
         let file = model.session_file();
         let text = file.to_json();
         let back = SessionFile::parse(&text, "test").expect("parses");
         assert_eq!(back, file);
         let mut restored = Model::new();
         restored.apply_session(&back, "test").expect("applies");
-        assert_eq!(restored.cell_choice, model.cell_choice);
-        assert_eq!(restored.identifiers, model.identifiers);
+        assert_eq!(restored.cell.choice, model.cell.choice);
+        assert_eq!(restored.cell.identifiers, model.cell.identifiers);
     }
 
     #[test]

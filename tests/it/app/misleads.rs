@@ -74,7 +74,7 @@ fn a_lateral_pass_with_the_pin_not_vertical_is_refused_with_the_limit_the_method
     // across it at A: the method reads the pin axis's x, y from the flange only with the pin
     // vertical.
     let (mut model, worker, truth) = connected_nominal(6);
-    let pin = model.cell.as_ref().expect("connected").pin;
+    let pin = model.cell.connected.as_ref().expect("connected").pin;
     let effects = model.on_intent(Intent::StartManualCapture, NOW);
     carry_out(&mut model, &worker, effects);
     jog_by(&mut model, &worker, [0.0, 0.0, 0.0]);
@@ -390,7 +390,10 @@ fn nothing_replaces_what_a_running_run_belongs_to() {
         NOW,
     );
     assert!(effects.is_empty());
-    assert!(model.cell.is_some(), "the cell the run moves was forgotten");
+    assert!(
+        model.cell.connected.is_some(),
+        "the cell the run moves was forgotten"
+    );
     assert!(model.is_running());
     assert!(
         model
@@ -403,10 +406,10 @@ fn nothing_replaces_what_a_running_run_belongs_to() {
         model.messages.error
     );
     // The names the run is recorded under stay.
-    let mut renamed = model.identifiers.clone();
+    let mut renamed = model.cell.identifiers.clone();
     renamed.tool = "another tool".into();
     model.on_intent(Intent::SetIdentifiers(renamed), NOW);
-    assert_eq!(model.identifiers.tool, "");
+    assert_eq!(model.cell.identifiers.tool, "");
 
     let effects = model.on_intent(Intent::Stop, NOW);
     carry_out(&mut model, &worker, effects);

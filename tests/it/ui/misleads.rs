@@ -23,7 +23,7 @@ fn a_remount_verdict_is_not_done_and_the_override_is_explicit() {
     );
     harness.state_mut().apply(&ctx, Intent::Connect);
     wait_until(&mut harness, Duration::from_secs(10), |app| {
-        app.model.cell.is_some()
+        app.model.cell.connected.is_some()
     });
     harness.state_mut().apply(&ctx, Intent::SetBeamTurn(6.0));
     harness.state_mut().apply(&ctx, Intent::StartCommissioning);
@@ -75,7 +75,7 @@ fn open_session_is_not_offered_while_a_run_goes() {
     let ctx = harness.ctx.clone();
     harness.state_mut().apply(&ctx, Intent::Connect);
     wait_until(&mut harness, Duration::from_secs(10), |app| {
-        app.model.cell.is_some()
+        app.model.cell.connected.is_some()
     });
     harness.run();
     let open = harness.get_by_label("Open session...");
@@ -108,7 +108,7 @@ fn the_trainers_pulled_cable_is_in_the_fault_panel() {
     let ctx = harness.ctx.clone();
     harness.state_mut().apply(&ctx, Intent::Connect);
     wait_until(&mut harness, Duration::from_secs(10), |app| {
-        app.model.cell.is_some()
+        app.model.cell.connected.is_some()
     });
     harness.state_mut().apply(&ctx, Intent::StartCommissioning);
     harness.run_steps(2);
@@ -124,7 +124,7 @@ fn the_trainers_pulled_cable_is_in_the_fault_panel() {
     let error = model.messages.error.clone().unwrap_or_default();
     assert!(error.contains("the cable was pulled"), "{error}");
     assert!(
-        model.cell.is_none(),
+        model.cell.connected.is_none(),
         "the lost cell is still shown connected"
     );
 }
