@@ -6,8 +6,13 @@
 //! worker's [`Event`]s come back through [`Model::on_event`], what the shell did (a file
 //! written, a trace read, the history loaded) as [`ShellEvent`]s through
 //! [`Model::on_shell_event`]; each comes with the time it happened, read by the shell, so the
-//! model reads no clock. The model knows no egui, no threads and opens no files, so every
-//! transition is a plain test; the worker (`worker`) is the one part here with a thread.
+//! model reads no clock. The model is one sub-state per screen, each in its file with its
+//! reducers (`cell`, `commissioning` for screens 2 and 3, `calibrate` for 4 and 5,
+//! `troubleshoot`, `history`), beside the messages (`messages`) and what spans screens (the
+//! run, its live buffers, the questions waiting for an answer), kept here. The model knows no
+//! egui, no threads and opens no files, so every transition is a plain test; the worker
+//! (`worker`) is the one part here with a thread, the executor (`executor`) the one that reads
+//! and writes files.
 #![forbid(unsafe_code)]
 
 use tcfcal_core::{geometry, procedure, robot, signal};
@@ -411,11 +416,15 @@ pub enum Effect {
 /// The app's whole state.
 #[derive(Debug, Clone)]
 pub struct Model {
+    /// The screen shown.
     pub screen: Screen,
     /// Screen 1: the cell chosen, the names, the faults, the connected cell.
     pub cell: CellScreen,
+    /// The samples and steps of the current (or last) run, for the live plots.
     pub live: LiveBuffers,
+    /// The run in progress, if any.
     pub run: RunState,
+    /// Training mode: the virtual cell's ground truth is shown.
     pub training: bool,
     /// The error, the notice of the last file written, the log.
     pub messages: Messages,
@@ -427,6 +436,7 @@ pub struct Model {
     pub measured_elsewhere: Option<MeasuredElsewhere>,
     /// Waiting for keep-or-replace: a new commissioning differs from the frame in use.
     pub frame_change: Option<FrameChange>,
+    /// The History screen: the recorded runs per tool.
     pub history: HistoryScreen,
     /// Screens 2 and 3: the sensor frame, the manual jog and capture.
     pub commissioning: CommissioningScreen,
