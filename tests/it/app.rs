@@ -5,6 +5,7 @@
 // they matter, the others (history records, empty lists) are left.
 #![allow(unused_must_use)]
 
+use crate::NOW;
 use std::time::{Duration, Instant};
 
 use nalgebra::{Isometry3, Point3};
@@ -37,9 +38,9 @@ fn settle(model: &mut Model, worker: &Worker, limit: Duration) {
     let start = Instant::now();
     while start.elapsed() < limit {
         if let Some(event) = worker.wait(Duration::from_millis(50)) {
-            model.on_event(event);
+            model.on_event(event, NOW);
             for event in worker.drain() {
-                model.on_event(event);
+                model.on_event(event, NOW);
             }
         }
         if !model.is_running() {
@@ -48,14 +49,14 @@ fn settle(model: &mut Model, worker: &Worker, limit: Duration) {
     }
     panic!(
         "the run did not end within {limit:?}: {:?} {:?}",
-        model.log,
+        model.messages.log,
         model.live.steps.last()
     );
 }
 
 /// Asks for `intent`, carries out what it asks of the worker, and waits for the run to end.
 fn act(model: &mut Model, worker: &Worker, intent: Intent, limit: Duration) {
-    let effects = model.on_intent(intent);
+    let effects = model.on_intent(intent, NOW);
     carry_out(model, worker, effects);
     settle(model, worker, limit);
 }
@@ -75,7 +76,7 @@ fn carry_out(model: &mut Model, worker: &Worker, effects: Vec<Effect>) {
 #[test]
 fn navigation_changes_only_the_screen() {
     let mut model = Model::new();
-    let effects = model.on_intent(Intent::Navigate(Screen::Troubleshoot));
+    let effects = model.on_intent(Intent::Navigate(Screen::Troubleshoot), NOW);
     assert!(effects.is_empty());
     assert_eq!(model.screen, Screen::Troubleshoot);
     assert!(!model.unsaved);
@@ -84,8 +85,8 @@ fn navigation_changes_only_the_screen() {
 #[test]
 fn connect_asks_the_worker_and_waits() {
     let mut model = Model::new();
-    model.on_intent(Intent::ChooseCell(fast_cell()));
-    let effects = model.on_intent(Intent::Connect);
+    model.on_intent(Intent::ChooseCell(fast_cell()), NOW);
+    let effects = model.on_intent(Intent::Connect, NOW);
     assert!(matches!(
         effects.as_slice(),
         [Effect::Worker(Command::Connect { .. })]
@@ -97,17 +98,24 @@ fn connect_asks_the_worker_and_waits() {
 #[test]
 fn nothing_starts_before_its_prerequisites() {
     let mut model = Model::new();
-    assert!(model.on_intent(Intent::StartCommissioning).is_empty());
-    assert!(model.error.as_deref().unwrap_or("").contains("connect"));
-    assert!(model.on_intent(Intent::StartReference).is_empty());
-    assert!(model.on_intent(Intent::StartCalibration).is_empty());
+    assert!(model.on_intent(Intent::StartCommissioning, NOW).is_empty());
+    assert!(
+        model
+            .messages
+            .error
+            .as_deref()
+            .unwrap_or("")
+            .contains("connect")
+    );
+    assert!(model.on_intent(Intent::StartReference, NOW).is_empty());
+    assert!(model.on_intent(Intent::StartCalibration, NOW).is_empty());
     assert!(!model.is_running());
 }
 
 #[test]
 fn stop_raises_the_flag_even_when_idle() {
     let mut model = Model::new();
-    assert_eq!(model.on_intent(Intent::Stop), vec![Effect::RaiseStop]);
+    assert_eq!(model.on_intent(Intent::Stop, NOW), vec![Effect::RaiseStop]);
 }
 
 /// A UR form for a virtual controller on this machine.
@@ -135,24 +143,25 @@ fn start_controller(seed: u64) -> tcfcal::virtual_controller::VirtualController 
 /// Chooses the UR robot `setup` and connects; the controller's answer, or a panic naming why
 /// it did not connect.
 fn connect_ur(model: &mut Model, worker: &Worker, setup: UrSetup) -> RobotInfo {
-    model.on_intent(Intent::ChooseCell(CellChoice::Ur(Box::new(setup))));
+    model.on_intent(Intent::ChooseCell(CellChoice::Ur(Box::new(setup))), NOW);
     act(model, worker, Intent::Connect, Duration::from_secs(20));
     model
         .cell
+        .connected
         .as_ref()
         .and_then(|c| c.robot.clone())
-        .unwrap_or_else(|| panic!("not connected: {:?}", model.error))
+        .unwrap_or_else(|| panic!("not connected: {:?}", model.messages.error))
 }
 
 /// Feeds the idle worker's news to the model until the robot's live state arrives.
 fn wait_for_robot_status(model: &mut Model, worker: &Worker) -> RobotStatus {
     let start = Instant::now();
-    while model.robot_status.is_none() && start.elapsed() < Duration::from_secs(5) {
+    while model.cell.status.is_none() && start.elapsed() < Duration::from_secs(5) {
         if let Some(event) = worker.wait(Duration::from_millis(50)) {
-            model.on_event(event);
+            model.on_event(event, NOW);
         }
     }
-    model.robot_status.expect("live robot state")
+    model.cell.status.expect("live robot state")
 }
 
 #[test]
@@ -231,11 +240,14 @@ fn ur_form_fields_are_checked_with_what_to_fix() {
     ];
     for (setup, expected) in cases {
         let mut model = Model::new();
-        model.on_intent(Intent::ChooseCell(CellChoice::Ur(Box::new(setup.clone()))));
-        let effects = model.on_intent(Intent::Connect);
+        model.on_intent(
+            Intent::ChooseCell(CellChoice::Ur(Box::new(setup.clone()))),
+            NOW,
+        );
+        let effects = model.on_intent(Intent::Connect, NOW);
         assert!(effects.is_empty(), "{setup:?} was not refused");
         assert_eq!(model.run, RunState::Idle);
-        let error = model.error.clone().unwrap_or_default();
+        let error = model.messages.error.clone().unwrap_or_default();
         assert!(error.contains(expected), "{error:?} lacks {expected:?}");
     }
     // The defaults are a valid form; 1 mm = 1000 µm is where the TCF's position is.
@@ -256,20 +268,23 @@ fn a_refused_ur_connection_says_where_it_tried() {
         .port();
     let mut model = Model::new();
     let worker = Worker::spawn(|| {});
-    model.on_intent(Intent::ChooseCell(CellChoice::Ur(Box::new(UrSetup {
-        address: "127.0.0.1".into(),
-        rtde_port: port,
-        ..UrSetup::default()
-    }))));
-    let effects = model.on_intent(Intent::Connect);
+    model.on_intent(
+        Intent::ChooseCell(CellChoice::Ur(Box::new(UrSetup {
+            address: "127.0.0.1".into(),
+            rtde_port: port,
+            ..UrSetup::default()
+        }))),
+        NOW,
+    );
+    let effects = model.on_intent(Intent::Connect, NOW);
     assert!(matches!(
         effects.as_slice(),
         [Effect::Worker(Command::ConnectUr(_))]
     ));
     carry_out(&mut model, &worker, effects);
     settle(&mut model, &worker, Duration::from_secs(10));
-    assert!(model.cell.is_none());
-    let error = model.error.clone().unwrap_or_default();
+    assert!(model.cell.connected.is_none());
+    let error = model.messages.error.clone().unwrap_or_default();
     assert!(
         error.contains("cannot connect to the robot at 127.0.0.1"),
         "{error}"
@@ -304,10 +319,11 @@ fn a_ur_robot_without_its_primary_port_connects_and_the_log_says_what_to_open() 
     let robot = connect_ur(&mut model, &worker, setup);
     assert!(robot.robot_messages.contains("not available"), "{robot:?}");
     let warning = model
+        .messages
         .log
         .iter()
         .find(|l| l.contains("warning:"))
-        .unwrap_or_else(|| panic!("no warning in {:?}", model.log));
+        .unwrap_or_else(|| panic!("no warning in {:?}", model.messages.log));
     assert!(warning.contains("cannot report"), "{warning}");
     assert!(warning.contains(&format!("open port {port}")), "{warning}");
 }
@@ -325,20 +341,26 @@ fn on_a_ur_robot_runs_wait_for_the_tool_change_and_a_lost_link_stops_everything(
         "{robot:?}"
     );
     assert_eq!(robot.warning, None);
-    assert!(model.cell.as_ref().is_some_and(|c| c.truth.is_none()));
+    assert!(
+        model
+            .cell
+            .connected
+            .as_ref()
+            .is_some_and(|c| c.truth.is_none())
+    );
     // The live state arrives while idle.
     let status = wait_for_robot_status(&mut model, &worker);
     assert_eq!(status.robot_mode, tcfcal::robot::RobotMode::Running);
 
     // Without jog stations commissioning is refused, saying which are missing.
-    assert!(model.on_intent(Intent::StartCommissioning).is_empty());
-    let error = model.error.clone().unwrap_or_default();
+    assert!(model.on_intent(Intent::StartCommissioning, NOW).is_empty());
+    let error = model.messages.error.clone().unwrap_or_default();
     assert!(error.contains("A, B, C, D missing"), "{error}");
     // Teach all four at the flange as it is: then the run waits for the pin.
     for i in 0..4 {
-        assert!(model.on_intent(Intent::TeachStation(i)).is_empty());
+        assert!(model.on_intent(Intent::TeachStation(i), NOW).is_empty());
     }
-    let CellChoice::Ur(setup) = &model.cell_choice else {
+    let CellChoice::Ur(setup) = &model.cell.choice else {
         panic!("the cell changed")
     };
     let taught = setup.stations[3].expect("station D");
@@ -359,18 +381,22 @@ fn on_a_ur_robot_runs_wait_for_the_tool_change_and_a_lost_link_stops_everything(
     );
     // The same stations in metres are refused before anything moves, saying so.
     let mut in_metres = model.clone();
-    if let CellChoice::Ur(setup) = &mut in_metres.cell_choice {
+    if let CellChoice::Ur(setup) = &mut in_metres.cell.choice {
         for station in setup.stations.iter_mut().flatten() {
             for v in &mut station[..3] {
                 *v /= 1000.0;
             }
         }
     }
-    assert!(in_metres.on_intent(Intent::StartCommissioning).is_empty());
-    let error = in_metres.error.clone().unwrap_or_default();
+    assert!(
+        in_metres
+            .on_intent(Intent::StartCommissioning, NOW)
+            .is_empty()
+    );
+    let error = in_metres.messages.error.clone().unwrap_or_default();
     assert!(error.contains("look like metres"), "{error}");
     assert!(in_metres.tool_change.is_none());
-    assert!(model.on_intent(Intent::StartCommissioning).is_empty());
+    assert!(model.on_intent(Intent::StartCommissioning, NOW).is_empty());
     assert!(!model.is_running());
     let ask = model.tool_change.as_ref().map(|c| c.ask.clone());
     assert!(
@@ -380,11 +406,12 @@ fn on_a_ur_robot_runs_wait_for_the_tool_change_and_a_lost_link_stops_everything(
         "{ask:?}"
     );
     // Stop cancels a waiting run; nothing was sent.
-    assert_eq!(model.on_intent(Intent::Stop), vec![Effect::RaiseStop]);
+    assert_eq!(model.on_intent(Intent::Stop, NOW), vec![Effect::RaiseStop]);
     assert!(model.tool_change.is_none());
-    assert!(model.on_intent(Intent::ConfirmToolChange).is_empty());
+    assert!(model.on_intent(Intent::ConfirmToolChange, NOW).is_empty());
     assert!(
         model
+            .messages
             .error
             .as_deref()
             .unwrap_or("")
@@ -394,16 +421,16 @@ fn on_a_ur_robot_runs_wait_for_the_tool_change_and_a_lost_link_stops_everything(
     // The controller dies: the idle worker reports the lost link at once.
     controller.inject(tcfcal::virtual_controller::Fault::Die);
     let start = Instant::now();
-    while model.cell.is_some() && start.elapsed() < Duration::from_secs(10) {
+    while model.cell.connected.is_some() && start.elapsed() < Duration::from_secs(10) {
         if let Some(event) = worker.wait(Duration::from_millis(50)) {
-            model.on_event(event);
+            model.on_event(event, NOW);
         }
     }
-    assert!(model.cell.is_none(), "the lost link did not show");
-    assert!(model.robot_status.is_none());
-    let error = model.error.clone().unwrap_or_default();
+    assert!(model.cell.connected.is_none(), "the lost link did not show");
+    assert!(model.cell.status.is_none());
+    let error = model.messages.error.clone().unwrap_or_default();
     assert!(error.contains("link to the robot was lost"), "{error}");
-    assert!(model.on_intent(Intent::StartCommissioning).is_empty());
+    assert!(model.on_intent(Intent::StartCommissioning, NOW).is_empty());
 }
 
 /// The first move is shown before Start; a robot jogged after Start (while the technician
@@ -417,14 +444,14 @@ fn a_robot_moved_after_start_does_not_make_the_first_move_shown() {
     connect_ur(&mut model, &worker, ur_setup_for(&controller));
     wait_for_robot_status(&mut model, &worker);
     for i in 0..4 {
-        assert!(model.on_intent(Intent::TeachStation(i)).is_empty());
+        assert!(model.on_intent(Intent::TeachStation(i), NOW).is_empty());
     }
     let shown = model
         .commissioning_first_move()
         .expect("on a robot")
         .expect("plausible stations");
-    assert!(model.on_intent(Intent::StartCommissioning).is_empty());
-    assert!(model.tool_change.is_some(), "{:?}", model.error);
+    assert!(model.on_intent(Intent::StartCommissioning, NOW).is_empty());
+    assert!(model.tool_change.is_some(), "{:?}", model.messages.error);
 
     // While the pin is mounted, the flange is jogged 60 mm sideways: the first move from
     // here is longer than the one shown.
@@ -443,7 +470,7 @@ fn a_robot_moved_after_start_does_not_make_the_first_move_shown() {
     let start = Instant::now();
     while start.elapsed() < Duration::from_millis(300) {
         if let Some(event) = worker.wait(Duration::from_millis(50)) {
-            model.on_event(event);
+            model.on_event(event, NOW);
         }
     }
     let now = model
@@ -461,7 +488,7 @@ fn a_robot_moved_after_start_does_not_make_the_first_move_shown() {
         Intent::ConfirmToolChange,
         Duration::from_secs(20),
     );
-    let error = model.error.clone().unwrap_or_default();
+    let error = model.messages.error.clone().unwrap_or_default();
     assert!(
         error.contains("the robot moved since Start was pressed"),
         "{error}"
@@ -473,11 +500,11 @@ fn a_robot_moved_after_start_does_not_make_the_first_move_shown() {
         .base_from_flange;
     let drift = (after.translation.vector - jogged.translation.vector).norm();
     assert!(drift < 0.01, "the robot moved {drift} mm after the refusal");
-    assert!(model.commissioned.is_none());
+    assert!(model.commissioning.sensor.is_none());
     // A new Start asks again, for the move from here.
-    assert!(model.on_intent(Intent::StartCommissioning).is_empty());
-    assert!(model.tool_change.is_some(), "{:?}", model.error);
-    assert_eq!(model.on_intent(Intent::Stop), vec![Effect::RaiseStop]);
+    assert!(model.on_intent(Intent::StartCommissioning, NOW).is_empty());
+    assert!(model.tool_change.is_some(), "{:?}", model.messages.error);
+    assert_eq!(model.on_intent(Intent::Stop, NOW), vec![Effect::RaiseStop]);
     drop(worker);
     controller.shutdown();
 }
@@ -485,26 +512,44 @@ fn a_robot_moved_after_start_does_not_make_the_first_move_shown() {
 #[test]
 fn apply_and_the_jog_stations_are_refused_without_what_they_need() {
     let mut model = Model::new();
-    assert!(model.on_intent(Intent::ApplyToRobot).is_empty());
-    assert!(model.error.as_deref().unwrap_or("").contains("no result"));
-    assert!(model.on_intent(Intent::TeachStation(0)).is_empty());
-    assert!(model.error.as_deref().unwrap_or("").contains("UR robot"));
-    assert!(model.on_intent(Intent::LoadStations).is_empty());
+    assert!(model.on_intent(Intent::ApplyToRobot, NOW).is_empty());
+    assert!(
+        model
+            .messages
+            .error
+            .as_deref()
+            .unwrap_or("")
+            .contains("no result")
+    );
+    assert!(model.on_intent(Intent::TeachStation(0), NOW).is_empty());
+    assert!(
+        model
+            .messages
+            .error
+            .as_deref()
+            .unwrap_or("")
+            .contains("UR robot")
+    );
+    assert!(model.on_intent(Intent::LoadStations, NOW).is_empty());
 }
 
 #[test]
 fn unknown_scenario_is_refused_with_its_name() {
     let mut model = Model::new();
     let worker = Worker::spawn(|| {});
-    model.on_intent(Intent::ChooseCell(CellChoice::Virtual {
-        scenario: "no-such-scenario".into(),
-        seed: 1,
-        speed_factor: None,
-    }));
+    model.on_intent(
+        Intent::ChooseCell(CellChoice::Virtual {
+            scenario: "no-such-scenario".into(),
+            seed: 1,
+            speed_factor: None,
+        }),
+        NOW,
+    );
     act(&mut model, &worker, Intent::Connect, Duration::from_secs(5));
-    assert!(model.cell.is_none());
+    assert!(model.cell.connected.is_none());
     assert!(
         model
+            .messages
             .error
             .as_deref()
             .unwrap_or("")
@@ -548,18 +593,24 @@ fn failed_run_shows_the_procedure_message() {
     let message = "no cut on the X beam during \"circle\": check the tool";
     // The run's trace comes first and carries the same error, then what the job keeps of
     // the run, then the failure.
-    model.on_event(Event::Trace(trace_with_error(message)));
-    let effects = model.on_event(Event::Record(Box::new(tcfcal::workflow::RunRecord {
-        ids: model.identifiers.clone(),
-        outcome: tcfcal::workflow::record::RunOutcome::Failed {
-            kind: tcfcal::workflow::record::RunKind::Calibration(CalibrationKind::Full),
-            error: message.into(),
+    model.on_event(Event::Trace(trace_with_error(message)), NOW);
+    let effects = model.on_event(
+        Event::Record(Box::new(tcfcal::workflow::RunRecord {
+            ids: model.cell.identifiers.clone(),
+            outcome: tcfcal::workflow::record::RunOutcome::Failed {
+                kind: tcfcal::workflow::record::RunKind::Calibration(CalibrationKind::Full),
+                error: message.into(),
+            },
+        })),
+        NOW,
+    );
+    let failed = model.on_event(
+        Event::Failed {
+            kind: RunKind::Calibration(CalibrationKind::Full),
+            message: message.into(),
         },
-    })));
-    let failed = model.on_event(Event::Failed {
-        kind: RunKind::Calibration(CalibrationKind::Full),
-        message: message.into(),
-    });
+        NOW,
+    );
     assert!(failed.is_empty(), "{failed:?}");
     // It is recorded with why, with its trace.
     let [Effect::Record(record)] = effects.as_slice() else {
@@ -573,9 +624,9 @@ fn failed_run_shows_the_procedure_message() {
         Some(message)
     );
     assert!(!model.is_running());
-    let error = model.error.clone().unwrap_or_default();
+    let error = model.messages.error.clone().unwrap_or_default();
     assert!(error.contains("no cut on the X beam"), "{error}");
-    assert!(model.log.iter().any(|l| l.contains("no cut")));
+    assert!(model.messages.log.iter().any(|l| l.contains("no cut")));
 }
 
 /// A refusal before anything moved (no trace of its own) and a run the operator stopped are
@@ -584,20 +635,29 @@ fn failed_run_shows_the_procedure_message() {
 #[test]
 fn refusals_and_stopped_runs_are_not_recorded() {
     let mut model = Model::new();
-    let effects = model.on_event(Event::Failed {
-        kind: RunKind::Commissioning,
-        message: "no cell is connected; connect first (screen 1)".into(),
-    });
+    let effects = model.on_event(
+        Event::Failed {
+            kind: RunKind::Commissioning,
+            message: "no cell is connected; connect first (screen 1)".into(),
+        },
+        NOW,
+    );
     assert!(effects.is_empty(), "{effects:?}");
     model.run = RunState::Running {
         kind: RunKind::Calibration(CalibrationKind::Check),
         stop_requested: true,
     };
-    model.on_event(Event::Trace(trace_with_error("stopped by the operator")));
-    let effects = model.on_event(Event::Failed {
-        kind: RunKind::Calibration(CalibrationKind::Check),
-        message: "stopped by the operator".into(),
-    });
+    model.on_event(
+        Event::Trace(trace_with_error("stopped by the operator")),
+        NOW,
+    );
+    let effects = model.on_event(
+        Event::Failed {
+            kind: RunKind::Calibration(CalibrationKind::Check),
+            message: "stopped by the operator".into(),
+        },
+        NOW,
+    );
     assert!(effects.is_empty(), "{effects:?}");
 }
 
@@ -608,10 +668,17 @@ fn lost_link_ends_the_run_and_forgets_the_cell() {
         kind: RunKind::Commissioning,
         stop_requested: false,
     };
-    model.on_event(Event::LinkLost("cable pulled".into()));
+    model.on_event(Event::LinkLost("cable pulled".into()), NOW);
     assert!(!model.is_running());
-    assert!(model.cell.is_none());
-    assert!(model.error.as_deref().unwrap_or("").contains("lost"));
+    assert!(model.cell.connected.is_none());
+    assert!(
+        model
+            .messages
+            .error
+            .as_deref()
+            .unwrap_or("")
+            .contains("lost")
+    );
     assert_eq!(model.next_step(), "Choose the cell and press Connect.");
 }
 
@@ -619,14 +686,14 @@ fn lost_link_ends_the_run_and_forgets_the_cell() {
 fn the_job_on_the_virtual_cell_through_the_model() {
     let mut model = Model::new();
     let worker = Worker::spawn(|| {});
-    model.on_intent(Intent::ChooseCell(fast_cell()));
+    model.on_intent(Intent::ChooseCell(fast_cell()), NOW);
     act(
         &mut model,
         &worker,
         Intent::Connect,
         Duration::from_secs(10),
     );
-    assert!(model.cell.is_some(), "{:?}", model.error);
+    assert!(model.cell.connected.is_some(), "{:?}", model.messages.error);
 
     act(
         &mut model,
@@ -634,10 +701,12 @@ fn the_job_on_the_virtual_cell_through_the_model() {
         Intent::StartCommissioning,
         Duration::from_secs(60),
     );
-    let commissioned = model
-        .commissioned
-        .clone()
-        .unwrap_or_else(|| panic!("not commissioned: {:?} {:?}", model.error, model.log));
+    let commissioned = model.commissioning.sensor.clone().unwrap_or_else(|| {
+        panic!(
+            "not commissioned: {:?} {:?}",
+            model.messages.error, model.messages.log
+        )
+    });
     assert!((commissioned.perpendicularity.epsilon_deg - 90.0).abs() < 1.0);
     assert!(!model.live.samples.is_empty());
     assert!(!model.live.steps.is_empty());
@@ -649,7 +718,11 @@ fn the_job_on_the_virtual_cell_through_the_model() {
         Intent::StartReference,
         Duration::from_secs(60),
     );
-    assert!(model.reference.is_some(), "{:?}", model.error);
+    assert!(
+        model.calibrate.reference.is_some(),
+        "{:?}",
+        model.messages.error
+    );
     assert!(!model.preview().is_empty());
 
     let fault = ToolFault {
@@ -658,20 +731,23 @@ fn the_job_on_the_virtual_cell_through_the_model() {
         tilt_azimuth_deg: 30.0,
         length_change_mm: -1.0,
     };
-    model.on_intent(Intent::SetToolFault(Some(fault)));
+    model.on_intent(Intent::SetToolFault(Some(fault)), NOW);
     act(
         &mut model,
         &worker,
         Intent::StartCalibration,
         Duration::from_secs(60),
     );
-    let last = model.last.clone().expect("a result");
+    let last = model.calibrate.last.clone().expect("a result");
     let error = last.error_against_truth().expect("truth");
     assert!(error.position_mm < 0.1, "{error:?}");
     assert!(error.axis_deg < 0.2, "{error:?}");
 
-    model.on_intent(Intent::AcceptResult);
-    assert_eq!(model.accepted_tcf, Some(last.result.flange_from_tool));
+    model.on_intent(Intent::AcceptResult, NOW);
+    assert_eq!(
+        model.calibrate.accepted_tcf,
+        Some(last.result.flange_from_tool)
+    );
     // The report prints this calibration's own trace.
     let printed = model.report_trace().expect("the calibration's trace");
     assert_eq!(
@@ -680,18 +756,21 @@ fn the_job_on_the_virtual_cell_through_the_model() {
     );
 
     // Issue 13: a check that fails shows its error alone, not under the previous green result.
-    let effects = model.on_intent(Intent::SetDirtyLens([true, false]));
+    let effects = model.on_intent(Intent::SetDirtyLens([true, false]), NOW);
     carry_out(&mut model, &worker, effects);
-    let effects = model.on_intent(Intent::StartCalibration);
-    assert!(model.last.is_none(), "the old result is still shown");
+    let effects = model.on_intent(Intent::StartCalibration, NOW);
+    assert!(
+        model.calibrate.last.is_none(),
+        "the old result is still shown"
+    );
     carry_out(&mut model, &worker, effects);
     settle(&mut model, &worker, Duration::from_secs(60));
-    let error = model.error.clone().unwrap_or_default();
+    let error = model.messages.error.clone().unwrap_or_default();
     assert!(error.contains("clean the lenses"), "{error}");
-    assert!(model.last.is_none());
+    assert!(model.calibrate.last.is_none());
     // The failed check left its trace for troubleshooting, but the report does not print its
     // signals beside the reference it does not belong to.
-    assert!(model.last_trace.is_some());
+    assert!(model.troubleshoot.last_trace.is_some());
     assert!(model.report_trace().is_none());
     // Its signals stay, marked as the check's (the Calibrate screen shows only those).
     assert_eq!(
@@ -705,58 +784,66 @@ fn the_job_on_the_virtual_cell_through_the_model() {
 fn pulling_the_cable_mid_run_stops_it_and_says_so() {
     let mut model = Model::new();
     let worker = Worker::spawn(|| {});
-    model.on_intent(Intent::ChooseCell(paced_cell()));
+    model.on_intent(Intent::ChooseCell(paced_cell()), NOW);
     act(
         &mut model,
         &worker,
         Intent::Connect,
         Duration::from_secs(10),
     );
-    let effects = model.on_intent(Intent::StartCommissioning);
+    let effects = model.on_intent(Intent::StartCommissioning, NOW);
     carry_out(&mut model, &worker, effects);
     // Wait for the first samples, then pull the cable.
     let start = Instant::now();
     while model.live.samples.is_empty() && start.elapsed() < Duration::from_secs(10) {
         if let Some(event) = worker.wait(Duration::from_millis(20)) {
-            model.on_event(event);
+            model.on_event(event, NOW);
         }
     }
     worker.cut_link();
     settle(&mut model, &worker, Duration::from_secs(20));
-    assert!(model.commissioned.is_none());
-    assert!(model.cell.is_none());
-    assert!(model.error.as_deref().unwrap_or("").contains("lost"));
+    assert!(model.commissioning.sensor.is_none());
+    assert!(model.cell.connected.is_none());
+    assert!(
+        model
+            .messages
+            .error
+            .as_deref()
+            .unwrap_or("")
+            .contains("lost")
+    );
 }
 
 #[test]
 fn stop_mid_run_is_reported_as_the_operators() {
     let mut model = Model::new();
     let worker = Worker::spawn(|| {});
-    model.on_intent(Intent::ChooseCell(paced_cell()));
+    model.on_intent(Intent::ChooseCell(paced_cell()), NOW);
     act(
         &mut model,
         &worker,
         Intent::Connect,
         Duration::from_secs(10),
     );
-    let effects = model.on_intent(Intent::StartCommissioning);
+    let effects = model.on_intent(Intent::StartCommissioning, NOW);
     carry_out(&mut model, &worker, effects);
     let start = Instant::now();
     while model.live.samples.is_empty() && start.elapsed() < Duration::from_secs(10) {
         if let Some(event) = worker.wait(Duration::from_millis(20)) {
-            model.on_event(event);
+            model.on_event(event, NOW);
         }
     }
     act(&mut model, &worker, Intent::Stop, Duration::from_secs(20));
-    assert!(model.commissioned.is_none());
+    assert!(model.commissioning.sensor.is_none());
     assert!(
         model
+            .messages
             .error
             .as_deref()
             .unwrap_or("")
             .contains("stopped by the operator")
     );
-    assert!(model.cell.is_some(), "a stop keeps the link");
+    assert!(model.cell.connected.is_some(), "a stop keeps the link");
 }
 
 #[test]
@@ -768,12 +855,15 @@ fn actions_on_a_result_are_refused_before_there_is_one() {
         Intent::AnalyseLastRun,
         Intent::SaveLastTrace,
     ] {
-        model.error = None;
-        assert!(model.on_intent(intent.clone()).is_empty(), "{intent:?}");
-        assert!(model.error.is_some(), "{intent:?} says why");
+        model.messages.error = None;
+        assert!(
+            model.on_intent(intent.clone(), NOW).is_empty(),
+            "{intent:?}"
+        );
+        assert!(model.messages.error.is_some(), "{intent:?} says why");
     }
-    model.on_intent(Intent::DismissError);
-    assert!(model.error.is_none());
+    model.on_intent(Intent::DismissError, NOW);
+    assert!(model.messages.error.is_none());
 }
 
 #[test]
@@ -781,10 +871,10 @@ fn the_report_is_offered_even_before_there_is_a_result() {
     // An incomplete session gives a report that says what is missing.
     let mut model = Model::new();
     assert_eq!(
-        model.on_intent(Intent::MakeReport),
+        model.on_intent(Intent::MakeReport, NOW),
         vec![Effect::ReportDialog]
     );
-    assert!(model.error.is_none());
+    assert!(model.messages.error.is_none());
 }
 
 #[test]
@@ -792,11 +882,11 @@ fn settings_change_the_model_without_effects() {
     let mut model = Model::new();
     assert!(
         model
-            .on_intent(Intent::SetCalibrationKind(CalibrationKind::Check))
+            .on_intent(Intent::SetCalibrationKind(CalibrationKind::Check), NOW)
             .is_empty()
     );
-    assert_eq!(model.calibration_kind, CalibrationKind::Check);
-    assert!(model.on_intent(Intent::SetTraining(true)).is_empty());
+    assert_eq!(model.calibrate.kind, CalibrationKind::Check);
+    assert!(model.on_intent(Intent::SetTraining(true), NOW).is_empty());
     assert!(model.training);
     let fault = ToolFault {
         tilt_deg: 3.0,
@@ -804,15 +894,15 @@ fn settings_change_the_model_without_effects() {
     };
     assert!(
         model
-            .on_intent(Intent::SetToolFault(Some(fault)))
+            .on_intent(Intent::SetToolFault(Some(fault)), NOW)
             .is_empty()
     );
-    assert_eq!(model.faults.tool, Some(fault));
+    assert_eq!(model.cell.faults.tool, Some(fault));
     assert!(model.unsaved);
     // Receiver faults go to the cell at once.
     assert!(matches!(
         model
-            .on_intent(Intent::SetDirtyLens([true, false]))
+            .on_intent(Intent::SetDirtyLens([true, false]), NOW)
             .as_slice(),
         [Effect::Worker(Command::SetFaults(_))]
     ));
@@ -822,15 +912,15 @@ fn settings_change_the_model_without_effects() {
 fn dialogs_are_effects_for_the_shell() {
     let mut model = Model::new();
     assert_eq!(
-        model.on_intent(Intent::SaveSession),
+        model.on_intent(Intent::SaveSession, NOW),
         vec![Effect::SaveSessionDialog]
     );
     assert_eq!(
-        model.on_intent(Intent::OpenSession),
+        model.on_intent(Intent::OpenSession, NOW),
         vec![Effect::OpenSessionDialog]
     );
     assert_eq!(
-        model.on_intent(Intent::OpenTrace),
+        model.on_intent(Intent::OpenTrace, NOW),
         vec![Effect::OpenTraceDialog]
     );
 }
@@ -842,16 +932,23 @@ fn a_second_run_is_refused_while_one_runs() {
         kind: RunKind::Commissioning,
         stop_requested: false,
     };
-    assert!(model.on_intent(Intent::StartCommissioning).is_empty());
-    assert!(model.on_intent(Intent::Connect).is_empty());
+    assert!(model.on_intent(Intent::StartCommissioning, NOW).is_empty());
+    assert!(model.on_intent(Intent::Connect, NOW).is_empty());
     assert!(
         model
-            .on_intent(Intent::ChooseCell(CellChoice::default()))
+            .on_intent(Intent::ChooseCell(CellChoice::default()), NOW)
             .is_empty()
     );
-    assert!(model.error.as_deref().unwrap_or("").contains("run"));
+    assert!(
+        model
+            .messages
+            .error
+            .as_deref()
+            .unwrap_or("")
+            .contains("run")
+    );
     // Stop still works.
-    assert_eq!(model.on_intent(Intent::Stop), vec![Effect::RaiseStop]);
+    assert_eq!(model.on_intent(Intent::Stop, NOW), vec![Effect::RaiseStop]);
     assert_eq!(
         model.run,
         RunState::Running {
@@ -865,14 +962,14 @@ fn a_second_run_is_refused_while_one_runs() {
 fn a_knocked_sensor_shows_in_the_beam_angle() {
     let mut model = Model::new();
     let worker = Worker::spawn(|| {});
-    model.on_intent(Intent::ChooseCell(fast_cell()));
+    model.on_intent(Intent::ChooseCell(fast_cell()), NOW);
     act(
         &mut model,
         &worker,
         Intent::Connect,
         Duration::from_secs(10),
     );
-    let effects = model.on_intent(Intent::SetBeamTurn(1.5));
+    let effects = model.on_intent(Intent::SetBeamTurn(1.5), NOW);
     carry_out(&mut model, &worker, effects);
     act(
         &mut model,
@@ -880,9 +977,10 @@ fn a_knocked_sensor_shows_in_the_beam_angle() {
         Intent::StartCommissioning,
         Duration::from_secs(60),
     );
-    let commissioned = model.commissioned.clone().expect("commissioned");
+    let commissioned = model.commissioning.sensor.clone().expect("commissioned");
     let truth = model
         .cell
+        .connected
         .as_ref()
         .and_then(|c| c.truth.as_ref())
         .map(|t| t.epsilon_rad.to_degrees())
@@ -896,14 +994,14 @@ fn a_knocked_sensor_shows_in_the_beam_angle() {
 fn a_jog_step_moves_the_flange_by_the_step() {
     let mut model = Model::new();
     let worker = Worker::spawn(|| {});
-    model.on_intent(Intent::ChooseCell(fast_cell()));
+    model.on_intent(Intent::ChooseCell(fast_cell()), NOW);
     act(
         &mut model,
         &worker,
         Intent::Connect,
         Duration::from_secs(10),
     );
-    model.on_intent(Intent::SetJogStep(5.0));
+    model.on_intent(Intent::SetJogStep(5.0), NOW);
     act(
         &mut model,
         &worker,
@@ -913,7 +1011,7 @@ fn a_jog_step_moves_the_flange_by_the_step() {
         },
         Duration::from_secs(20),
     );
-    let first = model.jog_flange_mm.expect("a position");
+    let first = model.commissioning.jog_flange_mm.expect("a position");
     act(
         &mut model,
         &worker,
@@ -923,20 +1021,20 @@ fn a_jog_step_moves_the_flange_by_the_step() {
         },
         Duration::from_secs(20),
     );
-    let second = model.jog_flange_mm.expect("a position");
+    let second = model.commissioning.jog_flange_mm.expect("a position");
     assert!(
         (first[0] - second[0] - 5.0).abs() < 0.01,
         "{first:?} {second:?}"
     );
     assert!((first[1] - second[1]).abs() < 0.01);
-    assert!(model.error.is_none(), "{:?}", model.error);
+    assert!(model.messages.error.is_none(), "{:?}", model.messages.error);
 }
 
 #[test]
 fn renaming_the_tool_marks_the_session_unsaved_and_missing_names_are_listed() {
     let mut model = Model::new();
     assert_eq!(
-        model.identifiers.missing(),
+        model.cell.identifiers.missing(),
         vec!["cell name", "sensor name", "tool name"]
     );
     let ids = Identifiers {
@@ -946,15 +1044,15 @@ fn renaming_the_tool_marks_the_session_unsaved_and_missing_names_are_listed() {
     };
     assert!(
         model
-            .on_intent(Intent::SetIdentifiers(ids.clone()))
+            .on_intent(Intent::SetIdentifiers(ids.clone()), NOW)
             .is_empty()
     );
     assert!(model.unsaved);
-    assert_eq!(model.identifiers, ids);
-    assert_eq!(model.identifiers.missing(), vec!["sensor name"]);
+    assert_eq!(model.cell.identifiers, ids);
+    assert_eq!(model.cell.identifiers.missing(), vec!["sensor name"]);
     // The same names again change nothing.
     model.unsaved = false;
-    model.on_intent(Intent::SetIdentifiers(ids));
+    model.on_intent(Intent::SetIdentifiers(ids), NOW);
     assert!(!model.unsaved);
 }
 
@@ -972,9 +1070,9 @@ fn wait_for_jog(model: &mut Model, worker: &Worker) {
     while start.elapsed() < crate::hang_guard(Duration::from_secs(60)) {
         if let Some(event) = worker.wait(Duration::from_millis(50)) {
             let jogged = matches!(event, Event::Jogged { .. });
-            model.on_event(event);
+            model.on_event(event, NOW);
             if jogged {
-                assert!(model.error.is_none(), "{:?}", model.error);
+                assert!(model.messages.error.is_none(), "{:?}", model.messages.error);
                 return;
             }
         }
@@ -983,12 +1081,17 @@ fn wait_for_jog(model: &mut Model, worker: &Worker) {
 }
 
 fn flange_now(model: &Model) -> nalgebra::Vector3<f64> {
-    nalgebra::Vector3::from(model.jog_flange_mm.expect("the flange position"))
+    nalgebra::Vector3::from(
+        model
+            .commissioning
+            .jog_flange_mm
+            .expect("the flange position"),
+    )
 }
 
 fn turn_pin(model: &mut Model, worker: &Worker, attitude: PinAttitude) {
-    let effects = model.on_intent(Intent::TurnPin(attitude));
-    assert!(!effects.is_empty(), "{:?}", model.error);
+    let effects = model.on_intent(Intent::TurnPin(attitude), NOW);
+    assert!(!effects.is_empty(), "{:?}", model.messages.error);
     carry_out(model, worker, effects);
     wait_for_jog(model, worker);
 }
@@ -1003,11 +1106,14 @@ fn jog_to(model: &mut Model, worker: &Worker, flange: nalgebra::Vector3<f64>) {
 fn connected_nominal(seed: u64) -> (Model, Worker, tcfcal::sim::GroundTruth) {
     let mut model = Model::new();
     let worker = Worker::spawn(|| {});
-    model.on_intent(Intent::ChooseCell(CellChoice::Virtual {
-        scenario: "ur10e-nominal".into(),
-        seed,
-        speed_factor: None,
-    }));
+    model.on_intent(
+        Intent::ChooseCell(CellChoice::Virtual {
+            scenario: "ur10e-nominal".into(),
+            seed,
+            speed_factor: None,
+        }),
+        NOW,
+    );
     act(
         &mut model,
         &worker,
@@ -1016,6 +1122,7 @@ fn connected_nominal(seed: u64) -> (Model, Worker, tcfcal::sim::GroundTruth) {
     );
     let truth = model
         .cell
+        .connected
         .as_ref()
         .and_then(|c| c.truth.clone())
         .expect("the virtual cell's truth");
@@ -1033,7 +1140,7 @@ fn jog_poses(model: &mut Model, worker: &Worker) -> Vec<Isometry3<f64>> {
                 poses.push(status.base_from_flange);
             }
             let jogged = matches!(event, Event::Jogged { .. });
-            model.on_event(event);
+            model.on_event(event, NOW);
             if jogged {
                 return poses;
             }
@@ -1148,7 +1255,7 @@ fn an_automatic_sweep_that_would_hit_a_smaller_housing_ends_before_the_move() {
         heads_from_crossing_mm: 60.0,
         ..Default::default()
     };
-    let cell = model.cell.as_mut().expect("connected");
+    let cell = model.cell.connected.as_mut().expect("connected");
     cell.sensor_body = small;
     let pin = cell.pin;
     act(
@@ -1157,25 +1264,29 @@ fn an_automatic_sweep_that_would_hit_a_smaller_housing_ends_before_the_move() {
         Intent::StartCommissioning,
         Duration::from_secs(120),
     );
-    let why = model.error.clone().expect("the run ended with an error");
+    let why = model
+        .messages
+        .error
+        .clone()
+        .expect("the run ended with an error");
     assert!(
         why.contains("refused before it moved")
             && why.contains("the pin would")
             && why.contains("head"),
         "{why}"
     );
-    assert!(model.commissioned.is_none());
+    assert!(model.commissioning.sensor.is_none());
     // Nothing moved: the planned sweep was checked against the housing before the first
     // motion, so the run has no trace and nothing was recorded.
-    assert!(model.last_trace.is_none(), "a run went ahead");
+    assert!(model.troubleshoot.last_trace.is_none(), "a run went ahead");
     let _ = (truth, pin);
 }
 
 #[test]
 fn a_pin_turn_that_would_hit_the_housing_is_refused_with_the_lift_that_clears_it() {
     let (mut model, worker, truth) = connected_nominal(4);
-    let pin = model.cell.as_ref().expect("connected").pin;
-    let effects = model.on_intent(Intent::StartManualCapture);
+    let pin = model.cell.connected.as_ref().expect("connected").pin;
+    let effects = model.on_intent(Intent::StartManualCapture, NOW);
     carry_out(&mut model, &worker, effects);
     jog_by(&mut model, &worker, [0.0, 0.0, 0.0]);
     // The pin vertical over A, high, then down until its tip is 60 mm under the beams, in
@@ -1186,7 +1297,7 @@ fn a_pin_turn_that_would_hit_the_housing_is_refused_with_the_lift_that_clears_it
     turn_pin(&mut model, &worker, PinAttitude::Vertical);
     let low = a.coords + nalgebra::Vector3::z() * (pin.length_mm - 60.0);
     jog_to(&mut model, &worker, low);
-    let held = model.robot_status.expect("live").base_from_flange;
+    let held = model.cell.status.expect("live").base_from_flange;
 
     // The jog view follows the tip, in the sensor frame.
     let estimate = model.sensor_estimate().expect("the virtual cell's targets");
@@ -1203,10 +1314,10 @@ fn a_pin_turn_that_would_hit_the_housing_is_refused_with_the_lift_that_clears_it
     assert!((shown.marked.z + 60.0).abs() < 1.0, "{:?}", shown.marked);
 
     // Turned toward +x here, the pin's tip would swing up through the X receiver's head.
-    let effects = model.on_intent(Intent::TurnPin(PinAttitude::AlongX));
+    let effects = model.on_intent(Intent::TurnPin(PinAttitude::AlongX), NOW);
     assert!(effects.is_empty(), "the turn was sent: {effects:?}");
     assert!(!model.is_running());
-    let why = model.error.clone().expect("a refusal");
+    let why = model.messages.error.clone().expect("a refusal");
     assert!(why.contains("the X beam's receiver head"), "{why}");
     let lift: f64 = why
         .split("jog the pin up at least ")
@@ -1214,7 +1325,7 @@ fn a_pin_turn_that_would_hit_the_housing_is_refused_with_the_lift_that_clears_it
         .and_then(|rest| rest.split(' ').next())
         .and_then(|n| n.parse().ok())
         .unwrap_or_else(|| panic!("no lift in {why:?}"));
-    model.error = None;
+    model.messages.error = None;
     // Proof that it would have: the same turn sent past the model's check, on the virtual
     // cell (which has no housing to hit), swept the pin into the head.
     worker
@@ -1235,16 +1346,16 @@ fn a_pin_turn_that_would_hit_the_housing_is_refused_with_the_lift_that_clears_it
         })
         .expect("worker alive");
     jog_poses(&mut model, &worker);
-    let back = model.robot_status.expect("live").base_from_flange;
+    let back = model.cell.status.expect("live").base_from_flange;
     let moved = (back.translation.vector - held.translation.vector).norm();
     // A turn keeps the flange where it was, to the cell's reported-pose errors.
     assert!(moved < 0.5, "the turns moved the flange by {moved} mm");
 
     // Lifted by what the message says, the same turn clears the housing all the way.
     jog_by(&mut model, &worker, [0.0, 0.0, lift]);
-    model.error = None;
-    let effects = model.on_intent(Intent::TurnPin(PinAttitude::AlongX));
-    assert!(!effects.is_empty(), "{:?}", model.error);
+    model.messages.error = None;
+    let effects = model.on_intent(Intent::TurnPin(PinAttitude::AlongX), NOW);
+    assert!(!effects.is_empty(), "{:?}", model.messages.error);
     carry_out(&mut model, &worker, effects);
     let swept = jog_poses(&mut model, &worker);
     let (gap, _) = least_gap_to_housing(&truth, &swept, &pin);
@@ -1255,17 +1366,17 @@ fn a_pin_turn_that_would_hit_the_housing_is_refused_with_the_lift_that_clears_it
 
     // Left horizontal, the pin keeps the automatic sweep from starting, and says so.
     jog_by(&mut model, &worker, [0.0, 0.0, 40.0]);
-    let effects = model.on_intent(Intent::StartCommissioning);
+    let effects = model.on_intent(Intent::StartCommissioning, NOW);
     assert!(effects.is_empty(), "{effects:?}");
-    let why = model.error.clone().expect("a refusal");
+    let why = model.messages.error.clone().expect("a refusal");
     assert!(
         why.contains("turned 90° from vertical") && why.contains("Pin vertical"),
         "{why}"
     );
-    model.error = None;
+    model.messages.error = None;
     turn_pin(&mut model, &worker, PinAttitude::Vertical);
-    let effects = model.on_intent(Intent::StartCommissioning);
-    assert!(!effects.is_empty(), "{:?}", model.error);
+    let effects = model.on_intent(Intent::StartCommissioning, NOW);
+    assert!(!effects.is_empty(), "{:?}", model.messages.error);
     carry_out(&mut model, &worker, effects);
     worker.raise_stop();
     settle(&mut model, &worker, Duration::from_secs(30));
@@ -1276,12 +1387,12 @@ fn manual_commissioning_gives_the_frame_of_the_automatic_sweep() {
     let (mut model, worker, truth) = connected_nominal(4);
     let scenario = tcfcal::sim::Scenario::load("ur10e-nominal").expect("scenario");
     let pin_length = scenario.pin.length_mm;
-    let effects = model.on_intent(Intent::StartManualCapture);
+    let effects = model.on_intent(Intent::StartManualCapture, NOW);
     assert_eq!(effects, vec![Effect::Worker(Command::MountPin)]);
     carry_out(&mut model, &worker, effects);
-    model.error = None;
+    model.messages.error = None;
     jog_by(&mut model, &worker, [0.0, 0.0, 0.0]);
-    model.on_intent(Intent::ClearJogEdges);
+    model.on_intent(Intent::ClearJogEdges, NOW);
 
     const AROUND_MM: f64 = 5.0;
     for point in 0..4 {
@@ -1311,15 +1422,18 @@ fn manual_commissioning_gives_the_frame_of_the_automatic_sweep() {
         let start_above = start + nalgebra::Vector3::z() * 33.0;
         jog_to(&mut model, &worker, start_above);
         jog_to(&mut model, &worker, start);
-        model.on_intent(Intent::SelectManualPass {
-            point: tcfcal::geometry::JogPoint::ALL[point],
-            pass: ManualPass::Lateral,
-        });
+        model.on_intent(
+            Intent::SelectManualPass {
+                point: tcfcal::geometry::JogPoint::ALL[point],
+                pass: ManualPass::Lateral,
+            },
+            NOW,
+        );
         jog_by(&mut model, &worker, (across * 2.0 * AROUND_MM).into());
         jog_by(&mut model, &worker, (-across * 2.0 * AROUND_MM).into());
-        assert!(model.on_intent(Intent::CaptureManualPass).is_empty());
-        assert!(model.error.is_none(), "{:?}", model.error);
-        assert_eq!(model.manual.pass, ManualPass::Vertical);
+        assert!(model.on_intent(Intent::CaptureManualPass, NOW).is_empty());
+        assert!(model.messages.error.is_none(), "{:?}", model.messages.error);
+        assert_eq!(model.commissioning.manual.pass, ManualPass::Vertical);
         // Vertical pass: up, turn the pin horizontal across the beam, its middle over the
         // point, and down through the beam and back up.
         jog_by(&mut model, &worker, [0.0, 0.0, 40.0]);
@@ -1334,8 +1448,8 @@ fn manual_commissioning_gives_the_frame_of_the_automatic_sweep() {
         jog_to(&mut model, &worker, above);
         jog_by(&mut model, &worker, [0.0, 0.0, -2.0 * AROUND_MM]);
         jog_by(&mut model, &worker, [0.0, 0.0, 2.0 * AROUND_MM]);
-        let effects = model.on_intent(Intent::CaptureManualPass);
-        assert!(model.error.is_none(), "{:?}", model.error);
+        let effects = model.on_intent(Intent::CaptureManualPass, NOW);
+        assert!(model.messages.error.is_none(), "{:?}", model.messages.error);
         if point == 3 {
             // The commissioning by hand is recorded like the automatic sweep's (issue 21).
             let [Effect::Record(record)] = effects.as_slice() else {
@@ -1352,6 +1466,7 @@ fn manual_commissioning_gives_the_frame_of_the_automatic_sweep() {
         }
         // The captured point lies on the true beam line.
         let p = model
+            .commissioning
             .manual
             .point(tcfcal::geometry::JogPoint::ALL[point])
             .expect("both passes");
@@ -1364,7 +1479,8 @@ fn manual_commissioning_gives_the_frame_of_the_automatic_sweep() {
         );
     }
     let manual = model
-        .commissioned
+        .commissioning
+        .sensor
         .clone()
         .expect("the frame from the manual points");
     let origin_truth = truth.base_from_sensor * Point3::origin();
@@ -1393,7 +1509,11 @@ fn manual_commissioning_gives_the_frame_of_the_automatic_sweep() {
     // One sensor commissioned twice: the frames agree within their uncertainty, so the new
     // one is taken without a question.
     assert!(model.frame_change.is_none(), "{:?}", model.frame_change);
-    let automatic = model.commissioned.clone().expect("the automatic frame");
+    let automatic = model
+        .commissioning
+        .sensor
+        .clone()
+        .expect("the automatic frame");
     let between = (automatic.frame.origin() - manual.frame.origin()).norm();
     let epsilon_between = (automatic.frame.epsilon_rad - manual.frame.epsilon_rad)
         .to_degrees()
@@ -1404,17 +1524,21 @@ fn manual_commissioning_gives_the_frame_of_the_automatic_sweep() {
 
     // Redo forgets one point's passes only.
     use tcfcal::geometry::JogPoint;
-    model.on_intent(Intent::RedoManualPoint(JogPoint::C));
-    assert!(model.manual.point(JogPoint::C).is_none());
-    assert!(model.manual.point(JogPoint::B).is_some());
+    model.on_intent(Intent::RedoManualPoint(JogPoint::C), NOW);
+    assert!(model.commissioning.manual.point(JogPoint::C).is_none());
+    assert!(model.commissioning.manual.point(JogPoint::B).is_some());
     assert_eq!(
-        (model.manual.point, model.manual.pass),
+        (
+            model.commissioning.manual.point,
+            model.commissioning.manual.pass
+        ),
         (JogPoint::C, ManualPass::Lateral)
     );
     // Capturing with no pass through the beam says what to do.
-    assert!(model.on_intent(Intent::CaptureManualPass).is_empty());
+    assert!(model.on_intent(Intent::CaptureManualPass, NOW).is_empty());
     assert!(
         model
+            .messages
             .error
             .as_deref()
             .unwrap_or("")
@@ -1426,7 +1550,7 @@ fn manual_commissioning_gives_the_frame_of_the_automatic_sweep() {
 fn the_oblique_correction_switch_reaches_the_plan() {
     let mut model = Model::new();
     let worker = Worker::spawn(|| {});
-    model.on_intent(Intent::ChooseCell(fast_cell()));
+    model.on_intent(Intent::ChooseCell(fast_cell()), NOW);
     act(
         &mut model,
         &worker,
@@ -1442,7 +1566,7 @@ fn the_oblique_correction_switch_reaches_the_plan() {
     let on = model.plan(CalibrationKind::Reference).expect("plan");
     assert!(on.settings.oblique_correction);
     assert_eq!(on.analysis_frame(), on.frame);
-    model.on_intent(Intent::SetObliqueCorrection(false));
+    model.on_intent(Intent::SetObliqueCorrection(false), NOW);
     assert!(model.unsaved);
     let off = model.plan(CalibrationKind::Reference).expect("plan");
     assert!(!off.settings.oblique_correction);
@@ -1495,7 +1619,7 @@ fn the_history_screen_loads_and_opens_traces_through_effects() {
     use tcfcal::history::TraceState;
     let mut model = Model::new();
     assert_eq!(
-        model.on_intent(Intent::Navigate(Screen::History)),
+        model.on_intent(Intent::Navigate(Screen::History), NOW),
         vec![Effect::LoadHistory]
     );
     let present = PathBuf::from("/data/traces/a.json");
@@ -1518,17 +1642,24 @@ fn the_history_screen_loads_and_opens_traces_through_effects() {
         .map(|(i, _)| *i)
         .collect();
     assert_eq!(of_nozzle, vec![1, 2]);
-    model.on_intent(Intent::PickHistoryTool("torch".into()));
+    model.on_intent(Intent::PickHistoryTool("torch".into()), NOW);
     assert_eq!(model.history.rows_of_tool().len(), 1);
 
     // A missing trace or none is a message; nothing is opened and the screen stays.
-    assert!(model.on_intent(Intent::OpenHistoryTrace(1)).is_empty());
-    assert!(model.error.as_deref().unwrap_or("").contains("missing"));
-    assert!(model.on_intent(Intent::OpenHistoryTrace(2)).is_empty());
-    assert!(model.on_intent(Intent::OpenHistoryTrace(9)).is_empty());
+    assert!(model.on_intent(Intent::OpenHistoryTrace(1), NOW).is_empty());
+    assert!(
+        model
+            .messages
+            .error
+            .as_deref()
+            .unwrap_or("")
+            .contains("missing")
+    );
+    assert!(model.on_intent(Intent::OpenHistoryTrace(2), NOW).is_empty());
+    assert!(model.on_intent(Intent::OpenHistoryTrace(9), NOW).is_empty());
     assert_eq!(model.screen, Screen::History);
     assert_eq!(
-        model.on_intent(Intent::OpenHistoryTrace(0)),
+        model.on_intent(Intent::OpenHistoryTrace(0), NOW),
         vec![Effect::OpenTraceFile(present)]
     );
     assert_eq!(model.screen, Screen::Troubleshoot);
@@ -1550,24 +1681,27 @@ fn a_connected_idle_robot_wakes_the_window_at_a_modest_rate_and_a_beam_change_sh
     // The app's own default cell at real time: its reported pose jitters by 0.015 mm, which
     // must not count as a change. (The 10 kHz `ideal` cell at 20x is 200,000 samples a
     // second to simulate: on a busy machine the idle worker fell seconds behind.)
-    model.on_intent(Intent::ChooseCell(CellChoice::Virtual {
-        scenario: "ur10e-nominal".into(),
-        seed: 3,
-        speed_factor: Some(1.0),
-    }));
+    model.on_intent(
+        Intent::ChooseCell(CellChoice::Virtual {
+            scenario: "ur10e-nominal".into(),
+            seed: 3,
+            speed_factor: Some(1.0),
+        }),
+        NOW,
+    );
     act(
         &mut model,
         &worker,
         Intent::Connect,
         Duration::from_secs(30),
     );
-    assert!(model.cell.is_some(), "{:?}", model.error);
+    assert!(model.cell.connected.is_some(), "{:?}", model.messages.error);
 
     let watch = |model: &mut Model, for_s: f64| {
         let start = Instant::now();
         while start.elapsed().as_secs_f64() < for_s {
             for event in worker.drain() {
-                model.on_event(event);
+                model.on_event(event, NOW);
             }
             std::thread::sleep(Duration::from_millis(20));
         }
@@ -1581,7 +1715,7 @@ fn a_connected_idle_robot_wakes_the_window_at_a_modest_rate_and_a_beam_change_sh
         "woken {woken} times in 3 s for a robot standing still"
     );
     // The model still has the latest status, not one 0.5 s old.
-    assert!(model.robot_status.is_some());
+    assert!(model.cell.status.is_some());
 
     // A dirty lens blocks the X beam at rest: the window is told, and shows it blocked.
     worker
@@ -1592,14 +1726,14 @@ fn a_connected_idle_robot_wakes_the_window_at_a_modest_rate_and_a_beam_change_sh
         .expect("worker alive");
     let before = wakes.load(Ordering::SeqCst);
     let start = Instant::now();
-    while wakes.load(Ordering::SeqCst) == before || !model.beams.is_some_and(|(_, b)| b[0]) {
+    while wakes.load(Ordering::SeqCst) == before || !model.cell.beams.is_some_and(|(_, b)| b[0]) {
         assert!(
             start.elapsed() < crate::hang_guard(Duration::from_secs(2)),
             "the blocked beam was not shown: {:?}",
-            model.beams
+            model.cell.beams
         );
         for event in worker.drain() {
-            model.on_event(event);
+            model.on_event(event, NOW);
         }
         std::thread::sleep(Duration::from_millis(10));
     }
@@ -1609,31 +1743,18 @@ fn a_connected_idle_robot_wakes_the_window_at_a_modest_rate_and_a_beam_change_sh
 fn every_log_line_carries_the_time_of_day() {
     // Issue 13: the log had no times, so a troubleshooter could not match it with the robot's
     // own log or the history.
-    let seconds_of_day = || {
-        std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .expect("clock after 1970")
-            .as_secs()
-            % 86_400
-    };
-    let before = seconds_of_day();
+    // Issue 20: the time is the one the intent or event came with (the model reads no
+    // clock), here 2026-01-01 01:02:03 UTC and a second later.
+    let at = 1_767_229_323;
     let mut model = Model::new();
-    model.on_intent(Intent::StartCommissioning);
-    let after = seconds_of_day();
-    let line = model.log.last().expect("the refusal is logged");
-    let stamp: Vec<u64> = line
-        .get(..8)
-        .expect("a time first")
-        .split(':')
-        .map(|p| p.parse().expect("hh:mm:ss"))
-        .collect();
-    let at = stamp[0] * 3600 + stamp[1] * 60 + stamp[2];
-    // Across midnight `after` is smaller than `before`.
+    let _ = model.on_intent(Intent::StartCommissioning, at);
+    let _ = model.on_event(Event::Log("from the worker".into()), at + 1);
     assert!(
-        (before <= at && at <= after) || (after < before && (at >= before || at <= after)),
-        "{line} not between {before} and {after} s of the day"
+        model.messages.log[0].starts_with("01:02:03 UTC  refused: "),
+        "{:?}",
+        model.messages.log
     );
-    assert!(line[8..].starts_with(" UTC  "), "{line}");
+    assert_eq!(model.messages.log[1], "01:02:04 UTC  from the worker");
 }
 
 #[test]
@@ -1644,7 +1765,7 @@ fn the_preview_is_the_path_the_robot_then_takes_for_a_tilted_and_an_offset_tcf()
     // plot draws.
     let mut model = Model::new();
     let worker = Worker::spawn(|| {});
-    model.on_intent(Intent::ChooseCell(fast_cell()));
+    model.on_intent(Intent::ChooseCell(fast_cell()), NOW);
     act(
         &mut model,
         &worker,
@@ -1655,15 +1776,16 @@ fn the_preview_is_the_path_the_robot_then_takes_for_a_tilted_and_an_offset_tcf()
         act(&mut model, &worker, intent, Duration::from_secs(60));
     }
     let reference = model
+        .calibrate
         .reference
         .as_ref()
-        .unwrap_or_else(|| panic!("no reference: {:?}", model.error))
+        .unwrap_or_else(|| panic!("no reference: {:?}", model.messages.error))
         .flange_from_tool;
     let tilted = reference * Isometry3::rotation(nalgebra::Vector3::x() * 2f64.to_radians());
     let offset = Isometry3::translation(2.0, -1.5, 0.0) * reference;
     for (what, tcf) in [("tilted 2°", tilted), ("offset 2.5 mm", offset)] {
         // The robot's program holds it (as after Apply): the circles are planned for it.
-        model.published = Some(Publication {
+        model.calibrate.published = Some(Publication {
             tcf,
             sequence: 1,
             read_back: true,
@@ -1687,7 +1809,7 @@ fn the_preview_is_the_path_the_robot_then_takes_for_a_tilted_and_an_offset_tcf()
             .steps
             .iter()
             .find(|s| s.circle)
-            .unwrap_or_else(|| panic!("{what}: no circle ran: {:?}", model.error));
+            .unwrap_or_else(|| panic!("{what}: no circle ran: {:?}", model.messages.error));
         let over_s = circle.over_s.expect("the circle ended");
         let path: Vec<[f64; 2]> = model
             .live
@@ -1729,12 +1851,15 @@ fn the_preview_is_the_path_the_robot_then_takes_for_a_tilted_and_an_offset_tcf()
 fn commissioned_with_reference(choice: CellChoice) -> (Model, Worker) {
     let mut model = Model::new();
     let worker = Worker::spawn(|| {});
-    model.on_intent(Intent::SetIdentifiers(Identifiers {
-        cell: "line 3".into(),
-        sensor: "S-17".into(),
-        tool: "nozzle G2".into(),
-    }));
-    model.on_intent(Intent::ChooseCell(choice));
+    model.on_intent(
+        Intent::SetIdentifiers(Identifiers {
+            cell: "line 3".into(),
+            sensor: "S-17".into(),
+            tool: "nozzle G2".into(),
+        }),
+        NOW,
+    );
+    model.on_intent(Intent::ChooseCell(choice), NOW);
     act(
         &mut model,
         &worker,
@@ -1753,7 +1878,11 @@ fn commissioned_with_reference(choice: CellChoice) -> (Model, Worker) {
         Intent::StartReference,
         Duration::from_secs(60),
     );
-    assert!(model.reference.is_some(), "{:?}", model.error);
+    assert!(
+        model.calibrate.reference.is_some(),
+        "{:?}",
+        model.messages.error
+    );
     (model, worker)
 }
 
@@ -1763,19 +1892,25 @@ fn commissioned_with_reference(choice: CellChoice) -> (Model, Worker) {
 #[test]
 fn a_renamed_tool_asks_whether_to_keep_or_drop_its_reference() {
     let (mut model, worker) = commissioned_with_reference(fast_cell());
-    let reference_for = model.reference.as_ref().unwrap().measured_for.clone();
+    let reference_for = model
+        .calibrate
+        .reference
+        .as_ref()
+        .unwrap()
+        .measured_for
+        .clone();
     assert_eq!(reference_for.tool, "nozzle G2");
     assert_eq!(reference_for.site, "the virtual cell ideal, seed 3");
     assert!(!model.screen_measured_elsewhere(Screen::Reference));
-    let mut renamed = model.identifiers.clone();
+    let mut renamed = model.cell.identifiers.clone();
     renamed.tool = "nozzle G3".into();
-    model.on_intent(Intent::SetIdentifiers(renamed));
+    model.on_intent(Intent::SetIdentifiers(renamed), NOW);
     assert!(model.screen_measured_elsewhere(Screen::Reference));
     assert!(!model.screen_measured_elsewhere(Screen::Commissioning));
 
     // Start asks first; nothing is sent.
     let mut dropping = model.clone();
-    assert!(dropping.on_intent(Intent::StartCalibration).is_empty());
+    assert!(dropping.on_intent(Intent::StartCalibration, NOW).is_empty());
     assert!(!dropping.is_running());
     let asked = dropping.measured_elsewhere.clone().expect("asked");
     assert!(
@@ -1792,33 +1927,37 @@ fn a_renamed_tool_asks_whether_to_keep_or_drop_its_reference() {
     );
     assert!(
         dropping
-            .on_intent(Intent::AnswerMeasuredElsewhere(KeepOrDrop::Drop))
+            .on_intent(Intent::AnswerMeasuredElsewhere(KeepOrDrop::Drop), NOW)
             .is_empty()
     );
-    assert!(dropping.reference.is_none());
-    assert!(dropping.commissioned.is_some(), "the sensor frame stays");
-    assert!(dropping.on_intent(Intent::StartCalibration).is_empty());
+    assert!(dropping.calibrate.reference.is_none());
+    assert!(
+        dropping.commissioning.sensor.is_some(),
+        "the sensor frame stays"
+    );
+    assert!(dropping.on_intent(Intent::StartCalibration, NOW).is_empty());
     assert!(dropping.measured_elsewhere.is_none());
     assert!(
         dropping
+            .messages
             .error
             .as_deref()
             .unwrap_or("")
             .contains("reference"),
         "{:?}",
-        dropping.error
+        dropping.messages.error
     );
 
     // Cancel changes nothing; Keep rebinds and starts the calibration asked for.
-    assert!(model.on_intent(Intent::StartCalibration).is_empty());
+    assert!(model.on_intent(Intent::StartCalibration, NOW).is_empty());
     assert!(
         model
-            .on_intent(Intent::AnswerMeasuredElsewhere(KeepOrDrop::Cancel))
+            .on_intent(Intent::AnswerMeasuredElsewhere(KeepOrDrop::Cancel), NOW)
             .is_empty()
     );
-    assert!(model.reference.is_some() && model.measured_elsewhere.is_none());
-    assert!(model.on_intent(Intent::StartCalibration).is_empty());
-    let effects = model.on_intent(Intent::AnswerMeasuredElsewhere(KeepOrDrop::Keep));
+    assert!(model.calibrate.reference.is_some() && model.measured_elsewhere.is_none());
+    assert!(model.on_intent(Intent::StartCalibration, NOW).is_empty());
+    let effects = model.on_intent(Intent::AnswerMeasuredElsewhere(KeepOrDrop::Keep), NOW);
     assert!(
         matches!(
             effects.as_slice(),
@@ -1827,12 +1966,18 @@ fn a_renamed_tool_asks_whether_to_keep_or_drop_its_reference() {
         "{effects:?}"
     );
     assert_eq!(
-        model.reference.as_ref().unwrap().measured_for.tool,
+        model
+            .calibrate
+            .reference
+            .as_ref()
+            .unwrap()
+            .measured_for
+            .tool,
         "nozzle G3"
     );
     carry_out(&mut model, &worker, effects);
     settle(&mut model, &worker, Duration::from_secs(60));
-    assert!(model.last.is_some(), "{:?}", model.error);
+    assert!(model.calibrate.last.is_some(), "{:?}", model.messages.error);
     assert!(!model.screen_measured_elsewhere(Screen::Reference));
 }
 
@@ -1843,11 +1988,14 @@ fn a_renamed_tool_asks_whether_to_keep_or_drop_its_reference() {
 fn connecting_to_another_cell_asks_about_the_sensor_frame() {
     let (mut model, worker) = commissioned_with_reference(fast_cell());
     assert!(model.settings_awaiting_connect().is_empty());
-    model.on_intent(Intent::ChooseCell(CellChoice::Virtual {
-        scenario: "ideal".into(),
-        seed: 4,
-        speed_factor: Some(8.0),
-    }));
+    model.on_intent(
+        Intent::ChooseCell(CellChoice::Virtual {
+            scenario: "ideal".into(),
+            seed: 4,
+            speed_factor: Some(8.0),
+        }),
+        NOW,
+    );
     assert_eq!(model.settings_awaiting_connect(), ["seed", "speed"]);
     // Until then, what is measured is still for the connected cell.
     assert!(!model.screen_measured_elsewhere(Screen::Commissioning));
@@ -1857,7 +2005,7 @@ fn connecting_to_another_cell_asks_about_the_sensor_frame() {
         Intent::Connect,
         Duration::from_secs(10),
     );
-    assert!(model.cell.is_some(), "{:?}", model.error);
+    assert!(model.cell.connected.is_some(), "{:?}", model.messages.error);
     assert!(model.settings_awaiting_connect().is_empty());
     let asked = model.measured_elsewhere.clone().expect("asked at connect");
     assert!(
@@ -1869,9 +2017,9 @@ fn connecting_to_another_cell_asks_about_the_sensor_frame() {
     );
     assert!(asked.then.is_none());
     assert!(model.screen_measured_elsewhere(Screen::Commissioning));
-    model.on_intent(Intent::AnswerMeasuredElsewhere(KeepOrDrop::Drop));
-    assert!(model.commissioned.is_none());
-    assert!(model.reference.is_none());
+    model.on_intent(Intent::AnswerMeasuredElsewhere(KeepOrDrop::Drop), NOW);
+    assert!(model.commissioning.sensor.is_none());
+    assert!(model.calibrate.reference.is_none());
     assert_eq!(
         model.next_step(),
         "Mount the pin and commission the sensor (points A to D)."
@@ -1883,14 +2031,20 @@ fn connecting_to_another_cell_asks_about_the_sensor_frame() {
 #[test]
 fn a_session_keeps_what_its_frame_and_reference_were_measured_for() {
     let (mut model, _worker) = commissioned_with_reference(fast_cell());
-    let mut renamed = model.identifiers.clone();
+    let mut renamed = model.cell.identifiers.clone();
     renamed.sensor = "S-18".into();
-    model.on_intent(Intent::SetIdentifiers(renamed));
+    model.on_intent(Intent::SetIdentifiers(renamed), NOW);
     let file = model.session_file();
     let mut opened = Model::new();
     opened.apply_session(&file, "s.json").expect("opens");
     assert_eq!(
-        opened.commissioned.as_ref().unwrap().measured_for.sensor,
+        opened
+            .commissioning
+            .sensor
+            .as_ref()
+            .unwrap()
+            .measured_for
+            .sensor,
         "S-17"
     );
     assert!(opened.measured_elsewhere(CalibrationKind::Full).is_some());
@@ -1900,7 +2054,7 @@ fn a_session_keeps_what_its_frame_and_reference_were_measured_for() {
     old.reference.as_mut().unwrap().measured_for = None;
     let mut opened = Model::new();
     opened.apply_session(&old, "old.json").expect("opens");
-    let bound = &opened.reference.as_ref().unwrap().measured_for;
+    let bound = &opened.calibrate.reference.as_ref().unwrap().measured_for;
     assert_eq!(
         (
             bound.sensor.as_str(),
@@ -1919,7 +2073,7 @@ fn a_session_keeps_what_its_frame_and_reference_were_measured_for() {
 #[test]
 fn a_sensor_knocked_after_commissioning_is_named_as_the_likely_cause() {
     let (mut model, worker) = commissioned_with_reference(fast_cell());
-    let effects = model.on_intent(Intent::SetBeamTurn(3.0));
+    let effects = model.on_intent(Intent::SetBeamTurn(3.0), NOW);
     carry_out(&mut model, &worker, effects);
     act(
         &mut model,
@@ -1927,8 +2081,8 @@ fn a_sensor_knocked_after_commissioning_is_named_as_the_likely_cause() {
         Intent::StartCalibration,
         Duration::from_secs(60),
     );
-    assert!(model.last.is_none(), "a result was given");
-    let error = model.error.clone().unwrap_or_default();
+    assert!(model.calibrate.last.is_none(), "a result was given");
+    let error = model.messages.error.clone().unwrap_or_default();
     let at = |what: &str| {
         error
             .find(what)

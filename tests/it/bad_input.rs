@@ -398,7 +398,7 @@ fn cases() -> Vec<Case> {
                 write(
                     d,
                     "session.json",
-                    &text.replacen("\"version\": 1", "\"version\": 1, \"version\": 1", 1),
+                    &text.replacen("\"version\": 2", "\"version\": 2, \"version\": 2", 1),
                 )
             },
             args: || {
@@ -962,7 +962,7 @@ fn a_write_failing_at_the_rename_keeps_the_old_bytes() {
 #[test]
 fn a_session_with_nan_in_a_pose_leaves_the_model_unchanged() {
     let mut model = tcfcal::app::Model::new();
-    model.identifiers.tool = "kept".into();
+    model.cell.identifiers.tool = "kept".into();
     let before = model.session_file();
     let mut bad = before.clone();
     bad.identifiers.tool = "replaced".into();

@@ -5,6 +5,7 @@
 //! `bad_input` (exit status, the message, every file byte-identical, nothing left behind);
 //! the rest are tests of their own below.
 
+use crate::NOW;
 use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -416,13 +417,13 @@ fn a_session_with_a_pin_length_in_metres_is_refused_at_connect() {
     let text = session.to_json();
     let opened = tcfcal::session::SessionFile::parse(&text, "s.json").unwrap();
     model.apply_session(&opened, "s.json").unwrap();
-    let why = match &model.cell_choice {
+    let why = match &model.cell.choice {
         tcfcal::workflow::CellChoice::Ur(setup) => setup.validate().unwrap_err(),
         other => panic!("the session's cell is {other:?}"),
     };
     assert!(why.starts_with("Pin length:"), "{why}");
     assert!(why.contains("in mm, not m"), "{why}");
-    let effects = model.on_intent(Intent::Connect);
+    let effects = model.on_intent(Intent::Connect, NOW);
     assert!(
         !effects
             .iter()
@@ -431,11 +432,12 @@ fn a_session_with_a_pin_length_in_metres_is_refused_at_connect() {
     );
     assert!(
         model
+            .messages
             .error
             .as_deref()
             .is_some_and(|e| e.contains("in mm, not m")),
         "{:?}",
-        model.error
+        model.messages.error
     );
 }
 

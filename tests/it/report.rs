@@ -68,24 +68,24 @@ fn job() -> &'static Job {
         let result = run.result.expect("the recalibration succeeds");
         let report = CalibrationReport::new(&result);
         let mut model = Model::new();
-        model.identifiers = Identifiers {
+        model.cell.identifiers = Identifiers {
             cell: "Line 3 / station 120".into(),
             sensor: "XL-2000 SN 4711".into(),
             tool: "glue nozzle G2".into(),
         };
-        model.commissioned = Some(Commissioned::from_result(
+        model.commissioning.sensor = Some(Commissioned::from_result(
             &cell.commissioning,
             model.measured_now(),
         ));
-        model.reference = Some(ReferenceTool {
+        model.calibrate.reference = Some(ReferenceTool {
             flange_from_tool: reference,
             tip_detection_height_mm: cell.reference.tip_detection_height_mm,
             report: CalibrationReport::new(&cell.reference),
             measured_for: model.measured_now(),
         });
-        model.settings = cell.settings;
+        model.calibrate.settings = cell.settings;
         let recalibrated = result.flange_from_tool;
-        model.last = Some(Finished {
+        model.calibrate.last = Some(Finished {
             result,
             report: report.clone(),
             truth: Some(run.truth),
@@ -571,9 +571,9 @@ fn the_app_writes_the_report_of_its_session() {
         .click();
     harness.run();
     assert!(
-        harness.state().model.error.is_none(),
+        harness.state().model.messages.error.is_none(),
         "{:?}",
-        harness.state().model.error
+        harness.state().model.messages.error
     );
     let (text, boxes, _) = read_pdf(&out);
     assert_a4(&boxes);
@@ -582,18 +582,25 @@ fn the_app_writes_the_report_of_its_session() {
         harness
             .state()
             .model
+            .messages
             .log
             .iter()
             .any(|l| l.contains("commissioning report written")),
         "{:?}",
-        harness.state().model.log
+        harness.state().model.messages.log
     );
     // A folder that does not exist: the user is told, and nothing is left behind.
     harness
         .get_by_label("Commissioning report (PDF)...")
         .click();
     harness.run();
-    let error = harness.state().model.error.clone().unwrap_or_default();
+    let error = harness
+        .state()
+        .model
+        .messages
+        .error
+        .clone()
+        .unwrap_or_default();
     assert!(error.contains("the report was not written"), "{error}");
     assert!(!unwritable.exists());
 }

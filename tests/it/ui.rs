@@ -65,13 +65,13 @@ fn wait_until(
             harness.run();
             return;
         }
-        if let Some(error) = &harness.state().model.error {
+        if let Some(error) = &harness.state().model.messages.error {
             panic!("the app shows an error: {error}");
         }
         assert!(
             start.elapsed() < limit,
             "timed out; log: {:?}",
-            harness.state().model.log
+            harness.state().model.messages.log
         );
         std::thread::sleep(Duration::from_millis(5));
     }
@@ -110,7 +110,7 @@ fn the_whole_job_through_the_window() {
     harness.run();
     harness.get_by_label("Connect / test connection").click();
     wait_until(&mut harness, Duration::from_secs(10), |app| {
-        app.model.cell.is_some()
+        app.model.cell.connected.is_some()
     });
     assert!(
         harness
@@ -122,7 +122,7 @@ fn the_whole_job_through_the_window() {
     go_to(&mut harness, "2 Sensor commissioning");
     harness.get_by_label("Start automatic sweep A to D").click();
     wait_until(&mut harness, Duration::from_secs(60), |app| {
-        app.model.commissioned.is_some()
+        app.model.commissioning.sensor.is_some()
     });
     assert!(harness.query_by_label_contains("origin M").is_some());
 
@@ -131,7 +131,8 @@ fn the_whole_job_through_the_window() {
     let epsilon = harness
         .state()
         .model
-        .commissioned
+        .commissioning
+        .sensor
         .as_ref()
         .map(|c| c.perpendicularity.epsilon_deg);
     let shown = format!("ε = {:.3}°", epsilon.unwrap_or_default());
@@ -141,7 +142,8 @@ fn the_whole_job_through_the_window() {
     let check = harness
         .state()
         .model
-        .commissioned
+        .commissioning
+        .sensor
         .as_ref()
         .map(|c| c.perpendicularity.clone())
         .expect("commissioned");
@@ -160,7 +162,7 @@ fn the_whole_job_through_the_window() {
     go_to(&mut harness, "4 Reference tool");
     harness.get_by_label("Start reference calibration").click();
     wait_until(&mut harness, Duration::from_secs(60), |app| {
-        app.model.reference.is_some()
+        app.model.calibrate.reference.is_some()
     });
     assert!(harness.query_by_label("Reference stored").is_some());
 
@@ -170,16 +172,22 @@ fn the_whole_job_through_the_window() {
     harness.run();
     harness.get_by_label("Typical bent nozzle").click();
     harness.run();
-    assert!(harness.state().model.faults.tool.is_some());
+    assert!(harness.state().model.cell.faults.tool.is_some());
 
     // 5 Calibrate: the preview is there before anything moves, then the result.
     go_to(&mut harness, "5 Calibrate / Check");
     assert!(!harness.state().model.preview().is_empty());
     harness.get_by_label("Start").click();
     wait_until(&mut harness, Duration::from_secs(60), |app| {
-        app.model.last.is_some()
+        app.model.calibrate.last.is_some()
     });
-    let last = harness.state().model.last.clone().expect("a result");
+    let last = harness
+        .state()
+        .model
+        .calibrate
+        .last
+        .clone()
+        .expect("a result");
     let error = last
         .error_against_truth()
         .expect("the truth of the virtual cell");
@@ -210,7 +218,7 @@ fn the_whole_job_through_the_window() {
     assert!(harness.query_by_label_contains(before).is_some());
     // The verdict carries its figures: the change from the robot's TCF and the tolerance.
     let change = last.result.change_from_current;
-    let tolerance_mm = harness.state().model.settings.tolerance_mm;
+    let tolerance_mm = harness.state().model.calibrate.settings.tolerance_mm;
     let figures = format!(
         "change from the robot's TCF {:.3} mm {} {:.3} mm",
         change.position_mm,
@@ -228,7 +236,7 @@ fn the_whole_job_through_the_window() {
     harness.get_by_label("Accept as new TCF").click();
     harness.run();
     assert_eq!(
-        harness.state().model.accepted_tcf,
+        harness.state().model.calibrate.accepted_tcf,
         Some(last.result.flange_from_tool)
     );
     // The headline says it was accepted, no longer what to do.
@@ -250,7 +258,7 @@ fn the_whole_job_through_the_window() {
     go_to(&mut harness, "6 Troubleshoot");
     harness.get_by_label("Save the last run's trace").click();
     harness.run();
-    assert!(trace.exists(), "{:?}", harness.state().model.error);
+    assert!(trace.exists(), "{:?}", harness.state().model.messages.error);
     harness
         .get_by_label("Open a saved trace and analyse it")
         .click();
@@ -258,14 +266,15 @@ fn the_whole_job_through_the_window() {
     let analysis = harness
         .state()
         .model
-        .trace_analysis
+        .troubleshoot
+        .analysis
         .clone()
         .unwrap_or_default();
     assert!(analysis.contains("run.trace.json"), "{analysis}");
     assert!(
-        harness.state().model.error.is_none(),
+        harness.state().model.messages.error.is_none(),
         "{:?}",
-        harness.state().model.error
+        harness.state().model.messages.error
     );
     // The opened trace's signals are drawn, named, instead of the last run's.
     let recorded = tcfcal::files::trace::TraceFile::read(&trace)
@@ -285,8 +294,8 @@ fn the_whole_job_through_the_window() {
     assert!(harness.query_by_label_contains("Last run:").is_none());
     harness.get_by_label("Back to the last run").click();
     harness.run();
-    assert!(harness.state().model.opened_trace.is_none());
-    assert!(harness.state().model.trace_analysis.is_none());
+    assert!(harness.state().model.troubleshoot.opened_trace.is_none());
+    assert!(harness.state().model.troubleshoot.analysis.is_none());
     assert!(
         harness
             .query_by_label_contains("Last run: calibration")
@@ -302,9 +311,9 @@ fn the_whole_job_through_the_window() {
     let (analysis_before, last_before, trace_before) = {
         let m = &harness.state().model;
         (
-            m.trace_analysis.clone(),
-            m.last.as_ref().map(|l| l.report.clone()),
-            m.last_trace.clone(),
+            m.troubleshoot.analysis.clone(),
+            m.calibrate.last.as_ref().map(|l| l.report.clone()),
+            m.troubleshoot.last_trace.clone(),
         )
     };
     harness
@@ -313,12 +322,15 @@ fn the_whole_job_through_the_window() {
     harness.run();
     {
         let m = &harness.state().model;
-        let error = m.error.clone().unwrap_or_default();
+        let error = m.messages.error.clone().unwrap_or_default();
         assert!(error.contains("cannot be analysed"), "{error}");
         assert!(error.contains("cut.trace.json"), "{error}");
-        assert_eq!(m.trace_analysis, analysis_before);
-        assert_eq!(m.last.as_ref().map(|l| l.report.clone()), last_before);
-        assert_eq!(m.last_trace, trace_before);
+        assert_eq!(m.troubleshoot.analysis, analysis_before);
+        assert_eq!(
+            m.calibrate.last.as_ref().map(|l| l.report.clone()),
+            last_before
+        );
+        assert_eq!(m.troubleshoot.last_trace, trace_before);
     }
     assert_eq!(
         std::fs::read(&cut).expect("still there").len(),
@@ -328,7 +340,11 @@ fn the_whole_job_through_the_window() {
     // Save the session, then open it in a new window.
     harness.get_by_label("Save session...").click();
     harness.run();
-    assert!(session.exists(), "{:?}", harness.state().model.error);
+    assert!(
+        session.exists(),
+        "{:?}",
+        harness.state().model.messages.error
+    );
     assert!(!harness.state().model.unsaved);
 
     let resaved = dir.join("resaved.tcfcal.json");
@@ -337,10 +353,10 @@ fn the_whole_job_through_the_window() {
     reopened.get_by_label("Open session...").click();
     reopened.run();
     let model = &reopened.state().model;
-    assert!(model.error.is_none(), "{:?}", model.error);
-    assert!(model.commissioned.is_some());
-    assert!(model.reference.is_some());
-    let reopened_tcf = model.accepted_tcf.expect("the accepted TCF");
+    assert!(model.messages.error.is_none(), "{:?}", model.messages.error);
+    assert!(model.commissioning.sensor.is_some());
+    assert!(model.calibrate.reference.is_some());
+    let reopened_tcf = model.calibrate.accepted_tcf.expect("the accepted TCF");
     let change =
         tcfcal::geometry::TcfDeviation::between(&reopened_tcf, &last.result.flange_from_tool);
     assert!(
@@ -349,7 +365,7 @@ fn the_whole_job_through_the_window() {
     );
     // The opened session shows its last result (as the user guide says), marked as not
     // measured now, and saving it again keeps it (it was dropped on open).
-    assert_eq!(model.opened_result.as_ref(), Some(&last.report));
+    assert_eq!(model.calibrate.opened_result.as_ref(), Some(&last.report));
     go_to(&mut reopened, "5 Calibrate / Check");
     assert!(
         reopened
@@ -378,7 +394,13 @@ fn a_corrupt_session_file_is_refused_with_a_message() {
     harness.run();
     harness.get_by_label("Open session...").click();
     harness.run();
-    let error = harness.state().model.error.clone().unwrap_or_default();
+    let error = harness
+        .state()
+        .model
+        .messages
+        .error
+        .clone()
+        .unwrap_or_default();
     assert!(error.contains("not a tcfcal session"), "{error}");
     assert!(
         harness
@@ -422,7 +444,7 @@ fn continue_after(harness: &mut Harness<'_, TcfcalApp>, asked: &str, change: imp
         assert!(
             start.elapsed() < Duration::from_secs(5),
             "no tool-change question; error {:?}",
-            harness.state().model.error
+            harness.state().model.messages.error
         );
     }
     harness.run();
@@ -503,10 +525,11 @@ fn the_job_on_a_ur_robot_through_the_window() {
     assert!(harness.query_by_label_contains("not taught").is_none());
     harness.get_by_label("Connect / test connection").click();
     wait_until(&mut harness, Duration::from_secs(20), |app| {
-        app.model.cell.is_some() && app.model.robot_status.is_some_and(|s| s.rate_hz.is_some())
+        app.model.cell.connected.is_some()
+            && app.model.cell.status.is_some_and(|s| s.rate_hz.is_some())
     });
     // The RTDE rate of an e-Series controller, measured in robot time.
-    let rate = harness.state().model.robot_status.and_then(|s| s.rate_hz);
+    let rate = harness.state().model.cell.status.and_then(|s| s.rate_hz);
     assert!(rate.is_some_and(|r| (r - 500.0).abs() < 25.0), "{rate:?}");
     for shown in [
         "UR10",
@@ -535,9 +558,15 @@ fn the_job_on_a_ur_robot_through_the_window() {
         controller.mount(Mounted::Pin)
     });
     wait_until(&mut harness, Duration::from_secs(120), |app| {
-        app.model.commissioned.is_some()
+        app.model.commissioning.sensor.is_some()
     });
-    let commissioned = harness.state().model.commissioned.clone().expect("frame");
+    let commissioned = harness
+        .state()
+        .model
+        .commissioning
+        .sensor
+        .clone()
+        .expect("frame");
     let origin_error =
         (commissioned.frame.origin() - truth.base_from_sensor * nalgebra::Point3::origin()).norm();
     let epsilon_error_deg = (commissioned.frame.epsilon_rad - truth.epsilon_rad)
@@ -555,9 +584,15 @@ fn the_job_on_a_ur_robot_through_the_window() {
         controller.mount(Mounted::Tool)
     });
     wait_until(&mut harness, Duration::from_secs(180), |app| {
-        app.model.reference.is_some()
+        app.model.calibrate.reference.is_some()
     });
-    let reference = harness.state().model.reference.clone().expect("reference");
+    let reference = harness
+        .state()
+        .model
+        .calibrate
+        .reference
+        .clone()
+        .expect("reference");
     let error = TcfDeviation::between(&reference.flange_from_tool, &truth.flange_from_tool_good);
     eprintln!("reference over UR: {error:?}");
     assert!(
@@ -578,12 +613,18 @@ fn the_job_on_a_ur_robot_through_the_window() {
         }))
     });
     wait_until(&mut harness, Duration::from_secs(180), |app| {
-        app.model.last.is_some()
+        app.model.calibrate.last.is_some()
     });
     let bent = controller
         .ground_truth_for_tests_and_training()
         .flange_from_tool;
-    let last = harness.state().model.last.clone().expect("a result");
+    let last = harness
+        .state()
+        .model
+        .calibrate
+        .last
+        .clone()
+        .expect("a result");
     assert!(last.truth.is_none(), "a robot has no ground truth");
     let error = TcfDeviation::between(&last.result.flange_from_tool, &bent);
     eprintln!("bent tool over UR: {error:?}");
@@ -593,6 +634,7 @@ fn the_job_on_a_ur_robot_through_the_window() {
     while !harness
         .state()
         .model
+        .messages
         .log
         .iter()
         .any(|l| l.contains("the robot's TCF registers hold TCF"))
@@ -602,7 +644,7 @@ fn the_job_on_a_ur_robot_through_the_window() {
         std::thread::sleep(Duration::from_millis(5));
     }
     assert_eq!(
-        harness.state().model.accepted_tcf,
+        harness.state().model.calibrate.accepted_tcf,
         Some(last.result.flange_from_tool)
     );
     // The screen says what Apply did, as the controller reported it back (issue 21).
@@ -674,7 +716,13 @@ fn runs_are_recorded_and_the_history_opens_a_trace() {
             !app.model.is_running()
         });
     }
-    let last = harness.state().model.last.clone().expect("a calibration");
+    let last = harness
+        .state()
+        .model
+        .calibrate
+        .last
+        .clone()
+        .expect("a calibration");
 
     // Read independently of the app: three runs of the tool, the figures the app showed.
     let rows = tcfcal::history::HistoryDb::open(&db)
@@ -692,7 +740,13 @@ fn runs_are_recorded_and_the_history_opens_a_trace() {
         Some(last.report.deviation_from_reference.position_mm)
     );
     assert_eq!(rows[2].flange_from_tool, Some(last.result.flange_from_tool));
-    let reference = harness.state().model.reference.clone().expect("reference");
+    let reference = harness
+        .state()
+        .model
+        .calibrate
+        .reference
+        .clone()
+        .expect("reference");
     assert_eq!(rows[1].flange_from_tool, Some(reference.flange_from_tool));
     assert!(
         rows.iter()
@@ -727,9 +781,9 @@ fn runs_are_recorded_and_the_history_opens_a_trace() {
     harness.get_by_label(&name).click();
     harness.run();
     let model = &harness.state().model;
-    assert!(model.error.is_none(), "{:?}", model.error);
+    assert!(model.messages.error.is_none(), "{:?}", model.messages.error);
     assert_eq!(model.screen, Screen::Troubleshoot);
-    let analysis = model.trace_analysis.clone().unwrap_or_default();
+    let analysis = model.troubleshoot.analysis.clone().unwrap_or_default();
     assert!(analysis.contains(&name), "{analysis}");
     assert!(
         analysis.contains(&last.report.tcf.urscript),
@@ -765,19 +819,25 @@ fn a_history_that_cannot_be_written_is_an_error_on_screen() {
     );
     harness.state_mut().apply(&ctx, Intent::Connect);
     wait_until(&mut harness, Duration::from_secs(10), |app| {
-        app.model.cell.is_some()
+        app.model.cell.connected.is_some()
     });
     harness.state_mut().apply(&ctx, Intent::StartCommissioning);
     // The same allowance as `wait_until`'s: on a loaded machine the commissioning alone took
     // over a minute.
     let (start, limit) = (Instant::now(), crate::hang_guard(Duration::from_secs(60)));
-    while harness.state().model.commissioned.is_none() {
+    while harness.state().model.commissioning.sensor.is_none() {
         assert!(start.elapsed() < limit, "not commissioned");
         harness.step();
         std::thread::sleep(Duration::from_millis(5));
     }
     harness.run();
-    let error = harness.state().model.error.clone().unwrap_or_default();
+    let error = harness
+        .state()
+        .model
+        .messages
+        .error
+        .clone()
+        .unwrap_or_default();
     assert!(
         error.contains("the commissioning was not recorded in the history"),
         "{error}"
@@ -824,7 +884,7 @@ fn a_truncated_history_is_refused_on_screen_and_left_as_it_is() {
     go_to(&mut harness, "History");
     harness.run();
     let model = &harness.state().model;
-    let error = model.error.clone().unwrap_or_default();
+    let error = model.messages.error.clone().unwrap_or_default();
     assert!(error.contains("is a damaged history"), "{error}");
     assert!(error.contains("restore it from a backup"), "{error}");
     assert!(
@@ -862,8 +922,8 @@ fn without_file_dialogs_saves_go_to_a_named_file_and_say_where() {
     };
     let mut harness = harness_with(options);
     harness.run();
-    harness.state_mut().model.identifiers.cell = "Line 3 / st 120".into();
-    harness.state_mut().model.identifiers.tool = "glue nozzle G2".into();
+    harness.state_mut().model.cell.identifiers.cell = "Line 3 / st 120".into();
+    harness.state_mut().model.cell.identifiers.tool = "glue nozzle G2".into();
     harness.get_by_label("Save session...").click();
     harness.run();
     let saved: Vec<PathBuf> = std::fs::read_dir(&fallback)
@@ -881,10 +941,10 @@ fn without_file_dialogs_saves_go_to_a_named_file_and_say_where() {
     let session = tcfcal::session::SessionFile::parse(&text, "fallback").expect("a session");
     assert_eq!(session.identifiers.tool, "glue nozzle G2");
     let model = &harness.state().model;
-    let error = model.error.clone().unwrap_or_default();
+    let error = model.messages.error.clone().unwrap_or_default();
     assert!(error.contains("xdg-desktop-portal"), "{error}");
     assert!(error.contains(&saved[0].display().to_string()), "{error}");
-    let notice = model.notice.clone().unwrap_or_default();
+    let notice = model.messages.notice.clone().unwrap_or_default();
     assert!(notice.contains(&saved[0].display().to_string()), "{notice}");
     assert!(
         harness.query_by_label(&notice).is_some(),
@@ -894,7 +954,7 @@ fn without_file_dialogs_saves_go_to_a_named_file_and_say_where() {
 
     // An open asks for the path in a field of its own, starting in the fallback folder
     // (the name changed behind the model's back, so no "discard unsaved changes?" first).
-    harness.state_mut().model.identifiers.tool = "changed since".into();
+    harness.state_mut().model.cell.identifiers.tool = "changed since".into();
     harness.get_by_label("Open session...").click();
     harness.run();
     assert!(harness.query_by_label("Open a session").is_some());
@@ -915,9 +975,9 @@ fn without_file_dialogs_saves_go_to_a_named_file_and_say_where() {
     harness.run();
     let model = &harness.state().model;
     assert_eq!(
-        model.identifiers.tool, "glue nozzle G2",
+        model.cell.identifiers.tool, "glue nozzle G2",
         "{:?}",
-        model.error
+        model.messages.error
     );
     assert!(harness.query_by_label("Open a session").is_none());
     let _ = std::fs::remove_dir_all(&dir);
@@ -929,12 +989,12 @@ fn the_virtual_cells_faults_come_back_with_the_autosave_and_act_on_connect() {
     let dir = temp_dir("autosave-faults");
     let autosave = dir.join("autosave.tcfcal.json");
     let mut model = tcfcal::app::Model::new();
-    model.cell_choice = CellChoice::Virtual {
+    model.cell.choice = CellChoice::Virtual {
         scenario: "ideal".into(),
         seed: 5,
         speed_factor: None,
     };
-    model.faults = tcfcal::app::InjectedFaults {
+    model.cell.faults = tcfcal::app::InjectedFaults {
         tool: Some(tcfcal::sim::ToolFault {
             lateral_offset_mm: [1.0, -0.5],
             tilt_deg: 1.5,
@@ -957,8 +1017,8 @@ fn the_virtual_cells_faults_come_back_with_the_autosave_and_act_on_connect() {
     };
     let mut harness = harness_with(options);
     harness.run();
-    assert_eq!(harness.state().model.faults, model.faults);
-    assert_eq!(harness.state().model.cell_choice, model.cell_choice);
+    assert_eq!(harness.state().model.cell.faults, model.cell.faults);
+    assert_eq!(harness.state().model.cell.choice, model.cell.choice);
     // The screens show them, and connecting puts them in the cell: the X lens reads blocked.
     go_to(&mut harness, "5 Calibrate / Check");
     assert!(
@@ -970,6 +1030,7 @@ fn the_virtual_cells_faults_come_back_with_the_autosave_and_act_on_connect() {
     harness.get_by_label("Connect / test connection").click();
     wait_until(&mut harness, Duration::from_secs(10), |app| {
         app.model
+            .cell
             .beams
             .is_some_and(|(_, blocked)| blocked == [true, false])
     });
@@ -988,7 +1049,7 @@ fn a_renamed_tool_asks_keep_or_drop_before_the_next_run() {
     harness.run();
     harness.get_by_label("Connect / test connection").click();
     wait_until(&mut harness, Duration::from_secs(10), |app| {
-        app.model.cell.is_some()
+        app.model.cell.connected.is_some()
     });
     // Changed after connecting: the screen says a Connect applies it.
     harness
@@ -1012,12 +1073,12 @@ fn a_renamed_tool_asks_keep_or_drop_before_the_next_run() {
     go_to(&mut harness, "2 Sensor commissioning");
     harness.get_by_label("Start automatic sweep A to D").click();
     wait_until(&mut harness, Duration::from_secs(60), |app| {
-        app.model.commissioned.is_some()
+        app.model.commissioning.sensor.is_some()
     });
     go_to(&mut harness, "4 Reference tool");
     harness.get_by_label("Start reference calibration").click();
     wait_until(&mut harness, Duration::from_secs(60), |app| {
-        app.model.reference.is_some()
+        app.model.calibrate.reference.is_some()
     });
     assert!(harness.query_by_label("4 Reference tool  (done)").is_some());
 
@@ -1061,7 +1122,7 @@ fn a_renamed_tool_asks_keep_or_drop_before_the_next_run() {
     harness.get_by_label("Drop them").click();
     harness.run();
     let model = &harness.state().model;
-    assert!(model.reference.is_none() && model.commissioned.is_some());
+    assert!(model.calibrate.reference.is_none() && model.commissioning.sensor.is_some());
     assert!(model.measured_elsewhere.is_none() && !model.is_running());
     assert!(
         harness
@@ -1122,7 +1183,7 @@ fn the_jog_view_follows_the_pin_and_warns_before_a_sweep_with_it_turned() {
     let mut harness = harness(VecDeque::new());
     harness.get_by_label("Connect / test connection").click();
     wait_until(&mut harness, Duration::from_secs(30), |app| {
-        app.model.cell.is_some()
+        app.model.cell.connected.is_some()
     });
     go_to(&mut harness, "2 Sensor commissioning");
     harness
@@ -1132,7 +1193,7 @@ fn the_jog_view_follows_the_pin_and_warns_before_a_sweep_with_it_turned() {
     let pin_buttons_at = harness.get_by_label("Pin vertical").rect();
     harness.get_by_label("Start manual capture").click();
     wait_until(&mut harness, Duration::from_secs(10), |app| {
-        app.model.robot_status.is_some()
+        app.model.cell.status.is_some()
     });
     // The readout appearing moves nothing under the pointer.
     assert_eq!(harness.get_by_label("Pin vertical").rect(), pin_buttons_at);
@@ -1142,16 +1203,25 @@ fn the_jog_view_follows_the_pin_and_warns_before_a_sweep_with_it_turned() {
         .state()
         .model
         .cell
+        .connected
         .as_ref()
         .and_then(|c| c.truth.clone())
         .expect("truth");
     let flange = harness
         .state()
         .model
-        .robot_status
+        .cell
+        .status
         .expect("live")
         .base_from_flange;
-    let pin = harness.state().model.cell.as_ref().expect("connected").pin;
+    let pin = harness
+        .state()
+        .model
+        .cell
+        .connected
+        .as_ref()
+        .expect("connected")
+        .pin;
     let tip = truth.base_from_sensor.inverse()
         * (flange * nalgebra::Point3::new(0.0, 0.0, pin.length_mm));
     assert!(
@@ -1195,6 +1265,7 @@ fn the_jog_view_follows_the_pin_and_warns_before_a_sweep_with_it_turned() {
     let error = harness
         .state()
         .model
+        .messages
         .error
         .clone()
         .expect("a refusal on screen");

@@ -14,9 +14,10 @@ use crate::procedure::CalibrationKind;
 use crate::sim::ToolFault;
 
 impl Model {
-    /// Handles what the user asks for.
+    /// Handles what the user asked for at `at_unix_s` (the shell's clock).
     #[must_use = "the effects are what the shell must carry out"]
-    pub fn on_intent(&mut self, intent: Intent) -> Vec<Effect> {
+    pub fn on_intent(&mut self, intent: Intent, at_unix_s: i64) -> Vec<Effect> {
+        self.messages.set_time(at_unix_s);
         match intent {
             // Screens and the history.
             Intent::Navigate(screen) => self.navigate(screen),
@@ -35,7 +36,7 @@ impl Model {
             // Runs.
             Intent::StartCommissioning => self.start_commissioning(),
             Intent::StartReference => self.start_calibration(CalibrationKind::Reference),
-            Intent::StartCalibration => self.start_calibration(self.calibration_kind),
+            Intent::StartCalibration => self.start_calibration(self.calibrate.kind),
             Intent::Stop => self.stop(),
             Intent::ConfirmToolChange => self.confirm_tool_change(),
             Intent::CancelToolChange => {
@@ -48,12 +49,12 @@ impl Model {
             // Manual jogging and capture.
             Intent::Jog { axis, positive } => self.jog(axis, positive),
             Intent::SetJogStep(step) => {
-                self.jog_step_mm = step.clamp(0.01, 10.0);
+                self.commissioning.jog_step_mm = step.clamp(0.01, 10.0);
                 Vec::new()
             }
             Intent::ClearJogEdges => {
-                self.jog_edges.clear();
-                self.manual.from_edge = 0;
+                self.commissioning.jog_edges.clear();
+                self.commissioning.manual.from_edge = 0;
                 Vec::new()
             }
             Intent::StartManualCapture => self.start_manual_capture(),
@@ -69,11 +70,11 @@ impl Model {
             // The virtual cell's faults.
             Intent::SetToolFault(fault) => self.set_tool_fault(fault),
             Intent::SetDirtyLens(dirty) => {
-                self.faults.dirty_lens = dirty;
-                vec![Effect::Worker(Command::SetFaults(self.faults))]
+                self.cell.faults.dirty_lens = dirty;
+                vec![Effect::Worker(Command::SetFaults(self.cell.faults))]
             }
             Intent::PullCable => {
-                if self.cell.is_none() || self.on_robot() {
+                if self.cell.connected.is_none() || self.on_robot() {
                     return self.refuse(
                         "the cable is pulled on the virtual cell only (a robot's by hand): connect to the virtual cell first",
                     );
@@ -82,16 +83,16 @@ impl Model {
                 vec![Effect::PullCable]
             }
             Intent::SetBeamTurn(deg) => {
-                self.faults.y_beam_turned_deg = deg;
-                vec![Effect::Worker(Command::SetFaults(self.faults))]
+                self.cell.faults.y_beam_turned_deg = deg;
+                vec![Effect::Worker(Command::SetFaults(self.cell.faults))]
             }
             Intent::SetSafety(status) => {
-                self.faults.safety = status;
-                vec![Effect::Worker(Command::SetFaults(self.faults))]
+                self.cell.faults.safety = status;
+                vec![Effect::Worker(Command::SetFaults(self.cell.faults))]
             }
             // Settings.
             Intent::SetCalibrationKind(kind) => {
-                self.calibration_kind = kind;
+                self.calibrate.kind = kind;
                 Vec::new()
             }
             Intent::SetTraining(on) => {
@@ -99,12 +100,12 @@ impl Model {
                 Vec::new()
             }
             Intent::SetObliqueCorrection(on) => {
-                self.oblique_correction = on;
+                self.calibrate.settings.oblique_correction = on;
                 self.unsaved = true;
                 Vec::new()
             }
             Intent::DismissError => {
-                self.error = None;
+                self.messages.error = None;
                 Vec::new()
             }
             // Results.
@@ -119,12 +120,11 @@ impl Model {
             },
             Intent::OpenTrace => vec![Effect::OpenTraceDialog],
             Intent::CloseOpenedTrace => {
-                self.opened_trace = None;
-                self.trace_analysis = None;
+                self.troubleshoot.close_opened();
                 Vec::new()
             }
             Intent::SaveLastTrace => {
-                if self.last_trace.is_none() {
+                if self.troubleshoot.last_trace.is_none() {
                     return self.refuse("there is no run to save yet");
                 }
                 vec![Effect::SaveTraceDialog]
@@ -132,7 +132,7 @@ impl Model {
             // An incomplete session still gives a report: it says what is missing.
             Intent::MakeReport => vec![Effect::ReportDialog],
             Intent::ExportResult => {
-                if self.last.is_none() {
+                if self.calibrate.last.is_none() {
                     return self.refuse("there is no result to export");
                 }
                 vec![Effect::ExportResultDialog]
@@ -153,18 +153,18 @@ impl Model {
         if self.is_running() {
             return self.refuse("stop the run before changing the cell");
         }
-        self.cell_choice = choice;
+        self.cell.choice = choice;
         Vec::new()
     }
 
     fn set_identifiers(&mut self, identifiers: super::Identifiers) -> Vec<Effect> {
-        if identifiers != self.identifiers
+        if identifiers != self.cell.identifiers
             && let Some(why) = self.run_in_the_way("renaming the cell, sensor or tool")
         {
             return self.refuse(&why);
         }
-        if identifiers != self.identifiers {
-            self.identifiers = identifiers;
+        if identifiers != self.cell.identifiers {
+            self.cell.identifiers = identifiers;
             self.unsaved = true;
         }
         Vec::new()
@@ -174,20 +174,20 @@ impl Model {
         if self.is_running() {
             return self.refuse("stop the run before connecting again");
         }
-        let command = match &self.cell_choice {
+        let command = match &self.cell.choice {
             CellChoice::Ur(setup) => match setup.validate() {
                 Ok(connection) => Command::ConnectUr(Box::new(connection)),
                 Err(why) => return self.refuse(&why),
             },
             CellChoice::Virtual { .. } => Command::Connect {
-                choice: self.cell_choice.clone(),
-                faults: self.faults,
+                choice: self.cell.choice.clone(),
+                faults: self.cell.faults,
             },
         };
         self.run = RunState::Connecting;
-        self.error = None;
-        self.cell = None;
-        self.robot_status = None;
+        self.messages.error = None;
+        self.cell.connected = None;
+        self.cell.status = None;
         self.tool_change = None;
         self.log_line("connecting");
         vec![Effect::Worker(command)]
@@ -200,11 +200,11 @@ impl Model {
         let Some(name) = crate::workflow::ur_setup::STATION_NAMES.get(index) else {
             return self.refuse("there are only the jog stations A, B, C and D");
         };
-        let CellChoice::Ur(setup) = &mut self.cell_choice else {
+        let CellChoice::Ur(setup) = &mut self.cell.choice else {
             return self
                 .refuse("jog stations are taught on a UR robot (choose UR robot on screen 1)");
         };
-        let Some(status) = self.robot_status.filter(|_| self.cell.is_some()) else {
+        let Some(status) = self.cell.status.filter(|_| self.cell.connected.is_some()) else {
             return self
                 .refuse("connect to the robot first: the station is where its flange is now");
         };
@@ -222,7 +222,7 @@ impl Model {
         if let Some(why) = self.run_in_the_way("loading the jog stations") {
             return self.refuse(&why);
         }
-        if !matches!(self.cell_choice, CellChoice::Ur(_)) {
+        if !matches!(self.cell.choice, CellChoice::Ur(_)) {
             return self.refuse("jog stations are for a UR robot (choose UR robot on screen 1)");
         }
         vec![Effect::OpenStationsDialog]
@@ -235,7 +235,8 @@ impl Model {
         if let Some(why) = self.question_pending() {
             return self.refuse(why);
         }
-        let Some((pin, housing)) = self.cell.as_ref().map(|c| (c.pin, c.sensor_body)) else {
+        let Some((pin, housing)) = self.cell.connected.as_ref().map(|c| (c.pin, c.sensor_body))
+        else {
             return self.refuse("connect to a cell first (screen 1)");
         };
         if let Some(why) = self.pin_left_turned() {
@@ -247,11 +248,11 @@ impl Model {
                 Command::Commission {
                     robot: None,
                     housing,
-                    ids: self.identifiers.clone(),
+                    ids: self.cell.identifiers.clone(),
                 },
             );
         }
-        let stations = match &self.cell_choice {
+        let stations = match &self.cell.choice {
             CellChoice::Ur(setup) => setup.jog_stations(),
             CellChoice::Virtual { .. } => {
                 Err("the cell choice changed to the virtual cell; connect again".into())
@@ -281,7 +282,7 @@ impl Model {
                     first_move,
                 })),
                 housing,
-                ids: self.identifiers.clone(),
+                ids: self.cell.identifiers.clone(),
             },
         )
     }
@@ -309,7 +310,7 @@ impl Model {
         // suffers afterwards.
         let fault = match kind {
             CalibrationKind::Reference => None,
-            _ => self.faults.tool,
+            _ => self.cell.faults.tool,
         };
         let ask = match kind {
             CalibrationKind::Reference => {
@@ -325,7 +326,7 @@ impl Model {
             Command::Calibrate {
                 plan: Box::new(plan),
                 tool_fault: fault,
-                ids: self.identifiers.clone(),
+                ids: self.cell.identifiers.clone(),
             },
         )
     }
@@ -359,10 +360,10 @@ impl Model {
                 Vec::new()
             }
             KeepOrDrop::Keep => {
-                if let Some(c) = &mut self.commissioned {
+                if let Some(c) = &mut self.commissioning.sensor {
                     c.measured_for = now.clone();
                 }
-                if let Some(r) = &mut self.reference {
+                if let Some(r) = &mut self.calibrate.reference {
                     r.measured_for = now.clone();
                 }
                 self.unsaved = true;
@@ -377,23 +378,24 @@ impl Model {
             }
             KeepOrDrop::Drop => {
                 let sensor_elsewhere = self
-                    .commissioned
+                    .commissioning
+                    .sensor
                     .as_ref()
                     .is_some_and(|c| !c.measured_for.sensor_changes(&now).is_empty());
                 if sensor_elsewhere {
                     // The reference and results were measured in the dropped frame.
-                    self.commissioned = None;
-                    self.reference = None;
+                    self.commissioning.sensor = None;
+                    self.calibrate.reference = None;
                     self.log_line("dropped the sensor frame and the reference: commission the sensor here (screen 2)");
                 } else {
-                    self.reference = None;
+                    self.calibrate.reference = None;
                     self.log_line(format!(
                         "dropped the reference: calibrate the reference of {} (screen 4)",
                         now.describe_tool()
                     ));
                 }
-                self.last = None;
-                self.opened_result = None;
+                self.calibrate.last = None;
+                self.calibrate.opened_result = None;
                 self.unsaved = true;
                 Vec::new()
             }
@@ -407,7 +409,7 @@ impl Model {
         if self.is_running() {
             return self.refuse("a run is in progress");
         }
-        if self.cell.is_none() {
+        if self.cell.connected.is_none() {
             return self.refuse("the robot is not connected any more; connect again (screen 1)");
         }
         self.log_line(format!("technician: done ({})", change.ask));
@@ -418,14 +420,14 @@ impl Model {
         if self.is_running() {
             return self.refuse("wait for the motion to end, or press Stop");
         }
-        if self.cell.is_none() {
+        if self.cell.connected.is_none() {
             return self.refuse("connect to a cell first (screen 1)");
         }
         let mut delta_mm = [0.0; 3];
         delta_mm[axis.min(2)] = if positive {
-            self.jog_step_mm
+            self.commissioning.jog_step_mm
         } else {
-            -self.jog_step_mm
+            -self.commissioning.jog_step_mm
         };
         self.run = RunState::Running {
             kind: RunKind::Jog,
@@ -438,14 +440,14 @@ impl Model {
         if self.is_running() {
             return self.refuse("a run is in progress");
         }
-        if self.cell.is_none() {
+        if self.cell.connected.is_none() {
             return self.refuse("connect to a cell first (screen 1)");
         }
-        self.manual = ManualCapture {
-            from_edge: self.jog_edges.len(),
+        self.commissioning.manual = ManualCapture {
+            from_edge: self.commissioning.jog_edges.len(),
             ..ManualCapture::default()
         };
-        self.pin_on_flange = true;
+        self.commissioning.pin_on_flange = true;
         if self.on_robot() {
             self.log_line("manual capture: mount the calibration pin by hand before jogging");
             Vec::new()
@@ -456,12 +458,16 @@ impl Model {
     }
 
     fn select_manual_pass(&mut self, point: JogPoint, pass: ManualPass) -> Vec<Effect> {
-        self.manual.select(point, pass, self.jog_edges.len());
+        self.commissioning
+            .manual
+            .select(point, pass, self.commissioning.jog_edges.len());
         Vec::new()
     }
 
     fn redo_manual_point(&mut self, point: JogPoint) -> Vec<Effect> {
-        self.manual.redo(point, self.jog_edges.len());
+        self.commissioning
+            .manual
+            .redo(point, self.commissioning.jog_edges.len());
         Vec::new()
     }
 
@@ -469,10 +475,10 @@ impl Model {
         if self.is_running() {
             return self.refuse("wait for the motion to end, or press Stop");
         }
-        let Some(pin) = self.cell.as_ref().map(|c| c.pin) else {
+        let Some(pin) = self.cell.connected.as_ref().map(|c| c.pin) else {
             return self.refuse("connect to a cell first (screen 1)");
         };
-        let Some(flange) = self.robot_status.as_ref().map(|s| s.base_from_flange) else {
+        let Some(flange) = self.cell.status.as_ref().map(|s| s.base_from_flange) else {
             return self.refuse("the robot's position is not known yet; wait for its samples");
         };
         // The pin swings about the flange: checked against the housing all the way round.
@@ -503,19 +509,19 @@ impl Model {
     }
 
     fn set_tool_fault(&mut self, fault: Option<ToolFault>) -> Vec<Effect> {
-        self.faults.tool = fault;
+        self.cell.faults.tool = fault;
         self.unsaved = true;
         Vec::new()
     }
 
     fn accept_result(&mut self) -> Vec<Effect> {
-        let Some(last) = &mut self.last else {
+        let Some(last) = &mut self.calibrate.last else {
             return self.refuse("there is no result to accept");
         };
         last.accepted = true;
         let tcf = last.result.flange_from_tool;
         let line = format!("accepted new TCF {}", last.report.tcf.urscript);
-        self.accepted_tcf = Some(tcf);
+        self.calibrate.accepted_tcf = Some(tcf);
         self.unsaved = true;
         self.log_line(line);
         if let Some(robot) = self.robot_tcf().filter(|r| !super::same_tcf(&r.pose, &tcf)) {
@@ -531,10 +537,10 @@ impl Model {
         if self.is_running() {
             return self.refuse("wait for the run to finish before applying a TCF");
         }
-        let Some(last) = &self.last else {
+        let Some(last) = &self.calibrate.last else {
             return self.refuse("there is no result to apply");
         };
-        if self.cell.is_none() {
+        if self.cell.connected.is_none() {
             return self
                 .refuse("connect to the robot first (screen 1): the TCF goes to its program");
         }
@@ -552,31 +558,27 @@ impl Model {
     }
 
     fn analyse_last_run(&mut self) -> Vec<Effect> {
-        let Some(trace) = &self.last_trace else {
-            return self.refuse("there is no run to analyse yet");
-        };
-        // The analysis is of the last run, whose live plot Troubleshoot then shows.
-        self.opened_trace = None;
-        self.trace_analysis = Some(
-            match crate::workflow::trace_analysis::analyze_trace(
-                trace,
-                crate::workflow::trace_analysis::AnalysisOutput::Table,
-            ) {
-                Ok(text) => format!("the last run, analysed again offline:\n{text}"),
-                Err(why) => format!("the last run, analysed again offline: {why}"),
-            },
-        );
-        Vec::new()
+        match self.troubleshoot.analyse_last_run() {
+            Ok(()) => Vec::new(),
+            Err(why) => self.refuse(&why),
+        }
     }
 
     /// Takes the jog edges of the current manual pass as its sweep (`procedure::jog`
     /// checks it); with all four points, offers the frame they give.
     fn capture_manual_pass(&mut self) -> Vec<Effect> {
-        let Some(pin) = self.cell.as_ref().map(|c| c.pin) else {
+        let Some(pin) = self.cell.connected.as_ref().map(|c| c.pin) else {
             return self.refuse("connect to a cell first (screen 1)");
         };
-        let (point, pass) = (self.manual.point, self.manual.pass);
-        let capture = match self.manual.capture(&self.jog_edges, &pin) {
+        let (point, pass) = (
+            self.commissioning.manual.point,
+            self.commissioning.manual.pass,
+        );
+        let capture = match self
+            .commissioning
+            .manual
+            .capture(&self.commissioning.jog_edges, &pin)
+        {
             Ok(capture) => capture,
             Err(why) => return self.refuse(&why.to_string()),
         };
@@ -590,7 +592,7 @@ impl Model {
             capture.clear.y,
             capture.clear.z
         ));
-        let Some(captures) = self.manual.all_captures() else {
+        let Some(captures) = self.commissioning.manual.all_captures() else {
             return Vec::new();
         };
         let points = match captures.map(|c| c.beam_point()) {
@@ -626,7 +628,7 @@ impl Model {
         let Some(advice) = self.remount_blocks() else {
             return self.refuse("there is no RE-MOUNT verdict to override");
         };
-        self.remount_overridden = true;
+        self.commissioning.remount_overridden = true;
         self.unsaved = true;
         let line = format!(
             "the technician overrode the RE-MOUNT verdict ({advice}): runs measure in this sensor frame anyway"
@@ -651,7 +653,12 @@ impl Model {
         };
         match choice {
             FrameChoice::KeepInUse => {
-                let kept = self.commissioned.as_ref().map(describe).unwrap_or_default();
+                let kept = self
+                    .commissioning
+                    .sensor
+                    .as_ref()
+                    .map(describe)
+                    .unwrap_or_default();
                 let line = format!(
                     "kept the sensor frame in use ({kept}); the new one ({}, {}) is not used",
                     change.how,
@@ -664,7 +671,12 @@ impl Model {
                 self.log_line(line);
             }
             FrameChoice::Replace => {
-                let old = self.commissioned.as_ref().map(describe).unwrap_or_default();
+                let old = self
+                    .commissioning
+                    .sensor
+                    .as_ref()
+                    .map(describe)
+                    .unwrap_or_default();
                 record.entry.note =
                     format!("{}; replaced the frame in use ({old})", record.entry.note);
                 self.log_line(format!("replaced the sensor frame in use ({old})"));

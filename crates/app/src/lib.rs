@@ -5,8 +5,14 @@
 //! shell to carry out (send a command to the worker, set the Stop flag, open a dialog). The
 //! worker's [`Event`]s come back through [`Model::on_event`], what the shell did (a file
 //! written, a trace read, the history loaded) as [`ShellEvent`]s through
-//! [`Model::on_shell_event`]. The model knows no egui, no threads and opens no files, so every
-//! transition is a plain test; the worker (`worker`) is the one part here with a thread.
+//! [`Model::on_shell_event`]; each comes with the time it happened, read by the shell, so the
+//! model reads no clock. The model is one sub-state per screen, each in its file with its
+//! reducers (`cell`, `commissioning` for screens 2 and 3, `calibrate` for 4 and 5,
+//! `troubleshoot`, `history`), beside the messages (`messages`) and what spans screens (the
+//! run, its live buffers, the questions waiting for an answer), kept here. The model knows no
+//! egui, no threads and opens no files, so every transition is a plain test; the worker
+//! (`worker`) is the one part here with a thread, the executor (`executor`) the one that reads
+//! and writes files.
 #![forbid(unsafe_code)]
 
 use tcfcal_core::{geometry, procedure, robot, signal};
@@ -14,21 +20,25 @@ use tcfcal_job::{files, series, workflow};
 use tcfcal_sim as sim;
 use tcfcal_ur as ur;
 
+pub mod calibrate;
+pub mod cell;
+pub mod commissioning;
+pub mod executor;
 pub mod history;
 mod intents;
+pub mod messages;
 mod outcomes;
+mod screen;
 pub mod sensor_view;
 pub mod session;
+pub mod troubleshoot;
 mod vocabulary;
 pub mod worker;
 
 use nalgebra::Isometry3;
 
-use crate::files::results::CalibrationReport;
 use crate::geometry::{JogPoint, TcfDeviation};
-use crate::procedure::{
-    CalibrationKind, CalibrationPlan, CalibrationResult, CalibrationSettings, ToolGuess,
-};
+use crate::procedure::{CalibrationKind, CalibrationPlan, ToolGuess};
 use crate::robot::Motion;
 use crate::signal::SensorWiring;
 use crate::sim::{GroundTruth, ToolFault};
@@ -40,66 +50,16 @@ pub use crate::workflow::{
     CellChoice, Commissioned, CommissionedError, FrameDifference, Identifiers, InjectedFaults,
     MeasuredFor, ReferenceTool,
 };
+pub use calibrate::{CalibrateScreen, Finished};
+pub use cell::CellScreen;
+pub use commissioning::CommissioningScreen;
 pub use history::{HistoryRow, HistoryScreen, Record};
+pub use messages::Messages;
 pub use outcomes::{ShellEvent, WrittenFile};
+pub use screen::Screen;
+pub use troubleshoot::{OpenedTrace, TroubleshootScreen};
 pub use vocabulary::{Command, Event, RobotCommissioning, RobotStatus};
 pub use worker::{Worker, WorkerGone};
-
-/// The screens, in the order the job goes.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Screen {
-    Cell,
-    Commissioning,
-    Perpendicularity,
-    Reference,
-    Calibrate,
-    Troubleshoot,
-    /// The recorded runs per tool and their drift (not a step of the job).
-    History,
-}
-
-impl Screen {
-    pub const ALL: [Screen; 7] = [
-        Screen::Cell,
-        Screen::Commissioning,
-        Screen::Perpendicularity,
-        Screen::Reference,
-        Screen::Calibrate,
-        Screen::Troubleshoot,
-        Screen::History,
-    ];
-
-    /// The name on the navigation button.
-    pub fn title(self) -> &'static str {
-        match self {
-            Screen::Cell => "1 Cell",
-            Screen::Commissioning => "2 Sensor commissioning",
-            Screen::Perpendicularity => "3 Perpendicularity",
-            Screen::Reference => "4 Reference tool",
-            Screen::Calibrate => "5 Calibrate / Check",
-            Screen::Troubleshoot => "6 Troubleshoot",
-            Screen::History => "History",
-        }
-    }
-
-    /// The name used by `--view`.
-    pub fn view_name(self) -> &'static str {
-        match self {
-            Screen::Cell => "cell",
-            Screen::Commissioning => "commissioning",
-            Screen::Perpendicularity => "perpendicularity",
-            Screen::Reference => "reference",
-            Screen::Calibrate => "calibrate",
-            Screen::Troubleshoot => "troubleshoot",
-            Screen::History => "history",
-        }
-    }
-
-    pub fn from_view_name(name: &str) -> Option<Screen> {
-        Screen::ALL.into_iter().find(|s| s.view_name() == name)
-    }
-}
 
 /// What is known about the connected cell.
 #[derive(Debug, Clone, PartialEq)]
@@ -202,13 +162,6 @@ pub enum FrameChoice {
     Replace,
 }
 
-/// A saved trace opened for troubleshooting: where it came from and its samples.
-#[derive(Debug, Clone, PartialEq)]
-pub struct OpenedTrace {
-    pub source: String,
-    pub samples: Vec<LiveSample>,
-}
-
 /// Where the technician turns the pin for a manual pass.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum PinAttitude {
@@ -277,28 +230,6 @@ impl RobotTcf {
 pub fn same_tcf(a: &Isometry3<f64>, b: &Isometry3<f64>) -> bool {
     let d = TcfDeviation::between(a, b);
     d.position_mm <= 0.002 && d.axis_deg <= 1e-4
-}
-
-/// A finished calibration or check, with the truth beside it on the virtual cell.
-#[derive(Debug, Clone)]
-pub struct Finished {
-    pub result: CalibrationResult,
-    pub report: CalibrationReport,
-    /// The true tool frame during the run (virtual cell only).
-    pub truth: Option<Isometry3<f64>>,
-    /// Whether the technician accepted it as the robot's new TCF.
-    pub accepted: bool,
-    /// The robot's TCF its verdict judged against (`None`: measured before connecting, as
-    /// never happens, or a result of an older build).
-    pub judged_against: Option<RobotTcf>,
-}
-
-impl Finished {
-    /// The applied result's error against the truth (virtual cell only).
-    pub fn error_against_truth(&self) -> Option<TcfDeviation> {
-        self.truth
-            .map(|t| TcfDeviation::between(&self.result.flange_from_tool, &t))
-    }
 }
 
 /// What a run does.
@@ -485,65 +416,34 @@ pub enum Effect {
 /// The app's whole state.
 #[derive(Debug, Clone)]
 pub struct Model {
+    /// The screen shown.
     pub screen: Screen,
-    pub cell_choice: CellChoice,
-    pub identifiers: Identifiers,
-    pub cell: Option<CellInfo>,
-    pub faults: InjectedFaults,
-    pub commissioned: Option<Commissioned>,
-    pub reference: Option<ReferenceTool>,
-    /// The TCF the technician accepted last (Accept, or Apply). The robot's program uses it
-    /// only once it is published ([`Model::robot_tcf`]).
-    pub accepted_tcf: Option<Isometry3<f64>>,
-    /// The last TCF published to the robot's program (Apply), as reported back.
-    pub published: Option<Publication>,
-    pub calibration_kind: CalibrationKind,
-    pub settings: CalibrationSettings,
-    pub oblique_correction: bool,
-    pub last: Option<Finished>,
-    /// The last result of an opened session: shown (never applied) and saved again until
-    /// this app measures a result of its own.
-    pub opened_result: Option<CalibrationReport>,
+    /// Screen 1: the cell chosen, the names, the faults, the connected cell.
+    pub cell: CellScreen,
+    /// The samples and steps of the current (or last) run, for the live plots.
     pub live: LiveBuffers,
+    /// The run in progress, if any.
     pub run: RunState,
-    /// The latest beam states (X, Y blocked) and when they were read.
-    pub beams: Option<(f64, [bool; 2])>,
+    /// Training mode: the virtual cell's ground truth is shown.
     pub training: bool,
-    /// An error the user must see, in words that say what to do.
-    pub error: Option<String>,
-    /// The last file written and where ("session saved to ..."), shown in the top bar.
-    pub notice: Option<String>,
-    pub log: Vec<String>,
+    /// The error, the notice of the last file written, the log.
+    pub messages: Messages,
     /// Whether something changed since the session was last saved or opened.
     pub unsaved: bool,
-    /// The last opened trace's analysis (or the last run's, analysed again), as text.
-    pub trace_analysis: Option<String>,
-    /// The trace opened on the Troubleshoot screen, drawn there instead of the last run.
-    pub opened_trace: Option<OpenedTrace>,
-    /// Manual mode: the jog step, where the flange is, the beam edges found while jogging.
-    pub jog_step_mm: f64,
-    pub jog_flange_mm: Option<[f64; 3]>,
-    /// The calibration pin is on the flange (manual capture or commissioning), so the jog
-    /// views draw it.
-    pub pin_on_flange: bool,
-    pub jog_edges: Vec<JogEdge>,
-    /// The trace of the last run, for troubleshooting.
-    pub last_trace: Option<Box<crate::files::trace::TraceFile>>,
-    /// The robot's live state while connected (mode, safety, flange, sample rate).
-    pub robot_status: Option<RobotStatus>,
     /// A run waiting for the technician's tool change ("Continue").
     pub tool_change: Option<ToolChange>,
-    /// The cell choice the connected cell was connected with (what a measurement is for).
-    pub connected_with: Option<CellChoice>,
     /// Waiting for keep-or-drop: the frame or reference belongs to another cell, sensor or tool.
     pub measured_elsewhere: Option<MeasuredElsewhere>,
     /// Waiting for keep-or-replace: a new commissioning differs from the frame in use.
     pub frame_change: Option<FrameChange>,
-    /// The technician overrode the commissioned frame's RE-MOUNT verdict: runs may use it.
-    pub remount_overridden: bool,
-    /// Manual commissioning: the captured passes of A, B, C, D.
-    pub manual: ManualCapture,
+    /// The History screen: the recorded runs per tool.
     pub history: HistoryScreen,
+    /// Screens 2 and 3: the sensor frame, the manual jog and capture.
+    pub commissioning: CommissioningScreen,
+    /// Screens 4 and 5: the reference, the settings, the TCFs, the last result.
+    pub calibrate: CalibrateScreen,
+    /// Screen 6: the last run's trace, an opened one, their analysis.
+    pub troubleshoot: TroubleshootScreen,
 }
 
 impl Default for Model {
@@ -556,42 +456,19 @@ impl Model {
     pub fn new() -> Self {
         Model {
             screen: Screen::Cell,
-            cell_choice: CellChoice::default(),
-            identifiers: Identifiers::default(),
-            cell: None,
-            faults: InjectedFaults::default(),
-            commissioned: None,
-            reference: None,
-            accepted_tcf: None,
-            published: None,
-            calibration_kind: CalibrationKind::Full,
-            settings: CalibrationSettings::default(),
-            oblique_correction: true,
-            last: None,
-            opened_result: None,
+            cell: CellScreen::default(),
             live: LiveBuffers::default(),
             run: RunState::Idle,
-            beams: None,
             training: false,
-            error: None,
-            notice: None,
-            log: Vec::new(),
+            messages: Messages::default(),
             unsaved: false,
-            trace_analysis: None,
-            opened_trace: None,
-            last_trace: None,
-            jog_step_mm: 1.0,
-            jog_flange_mm: None,
-            pin_on_flange: false,
-            jog_edges: Vec::new(),
-            robot_status: None,
             tool_change: None,
-            connected_with: None,
             measured_elsewhere: None,
             frame_change: None,
-            remount_overridden: false,
-            manual: ManualCapture::default(),
             history: HistoryScreen::default(),
+            commissioning: CommissioningScreen::default(),
+            calibrate: CalibrateScreen::default(),
+            troubleshoot: TroubleshootScreen::default(),
         }
     }
 
@@ -607,7 +484,8 @@ impl Model {
     ) -> Vec<Effect> {
         let now = self.measured_now();
         let in_use = self
-            .commissioned
+            .commissioning
+            .sensor
             .as_ref()
             .filter(|old| old.measured_for.sensor_changes(&now).is_empty());
         let Some(old) = in_use else {
@@ -633,8 +511,8 @@ impl Model {
             difference.describe()
         ));
         self.log_commissioned(&new, how);
-        self.commissioned = Some(new);
-        self.remount_overridden = false;
+        self.commissioning.sensor = Some(new);
+        self.commissioning.remount_overridden = false;
         self.unsaved = true;
         vec![Effect::Record(Box::new(record))]
     }
@@ -652,32 +530,30 @@ impl Model {
     /// one.
     fn set_commissioned(&mut self, commissioned: Commissioned, how: &str) {
         self.log_commissioned(&commissioned, how);
-        self.commissioned = Some(commissioned);
-        self.remount_overridden = false;
-        self.reference = None;
-        self.last = None;
-        self.opened_result = None;
+        self.commissioning.sensor = Some(commissioned);
+        self.commissioning.remount_overridden = false;
+        self.calibrate.forget_frame();
         self.unsaved = true;
     }
 
     /// The cell a measurement made now is for: the connected one (else the chosen one).
     pub fn site(&self) -> String {
-        match (&self.cell, &self.connected_with) {
+        match (&self.cell.connected, &self.cell.connected_with) {
             (Some(_), Some(choice)) => choice.site(),
-            _ => self.cell_choice.site(),
+            _ => self.cell.choice.site(),
         }
     }
 
     /// What a measurement made now belongs to: screen 1's names and the connected cell.
     pub fn measured_now(&self) -> MeasuredFor {
-        MeasuredFor::new(&self.identifiers, &self.site())
+        MeasuredFor::new(&self.cell.identifiers, &self.site())
     }
 
     /// The connection settings on screen 1 that differ from the connected cell's and wait
     /// for a Connect ("scenario", "speed", "address", ...); empty when not connected.
     pub fn settings_awaiting_connect(&self) -> Vec<&'static str> {
-        match (&self.cell, &self.connected_with) {
-            (Some(_), Some(connected)) => self.cell_choice.differs_from_connected(connected),
+        match (&self.cell.connected, &self.cell.connected_with) {
+            (Some(_), Some(connected)) => self.cell.choice.differs_from_connected(connected),
             _ => Vec::new(),
         }
     }
@@ -688,7 +564,7 @@ impl Model {
     pub fn measured_elsewhere(&self, kind: CalibrationKind) -> Option<String> {
         let now = self.measured_now();
         let mut lines = Vec::new();
-        if let Some(c) = &self.commissioned {
+        if let Some(c) = &self.commissioning.sensor {
             let changes = c.measured_for.sensor_changes(&now);
             if !changes.is_empty() {
                 lines.push(format!(
@@ -699,7 +575,7 @@ impl Model {
             }
         }
         if kind != CalibrationKind::Reference
-            && let Some(r) = &self.reference
+            && let Some(r) = &self.calibrate.reference
         {
             let changes = r.measured_for.tool_changes(&now);
             if !changes.is_empty() {
@@ -716,9 +592,9 @@ impl Model {
     /// The TCF the connected robot's program uses, as far as tcfcal knows: the last one
     /// published to this cell, else the taught one. `None` while not connected.
     pub fn robot_tcf(&self) -> Option<RobotTcf> {
-        let cell = self.cell.as_ref()?;
+        let cell = self.cell.connected.as_ref()?;
         let site = self.site();
-        Some(match &self.published {
+        Some(match &self.calibrate.published {
             Some(p) if p.site == site => RobotTcf {
                 pose: p.tcf,
                 source: TcfSource::Published {
@@ -735,8 +611,8 @@ impl Model {
     /// The accepted TCF when the robot's program does not use it (accepted, not published):
     /// the screens, the history and the report say so wherever a verdict is.
     pub fn accepted_not_applied(&self) -> Option<Isometry3<f64>> {
-        let accepted = self.accepted_tcf?;
-        let on_robot = match (self.robot_tcf(), &self.published) {
+        let accepted = self.calibrate.accepted_tcf?;
+        let on_robot = match (self.robot_tcf(), &self.calibrate.published) {
             (Some(robot), _) => robot.pose,
             // Not connected: what was last published; nothing published, not applied.
             (None, Some(published)) => published.tcf,
@@ -747,14 +623,17 @@ impl Model {
 
     /// Whether the connected cell is a real (or virtual-controller) UR robot.
     pub fn on_robot(&self) -> bool {
-        self.cell.as_ref().is_some_and(|c| c.robot.is_some())
+        self.cell
+            .connected
+            .as_ref()
+            .is_some_and(|c| c.robot.is_some())
     }
 
     /// Starts `command` at once on the virtual cell, or asks for the tool change first on a
     /// robot.
     fn start_or_ask(&mut self, kind: RunKind, ask: String, command: Command) -> Vec<Effect> {
         if self.on_robot() {
-            self.error = None;
+            self.messages.error = None;
             self.log_line(format!("waiting for the technician: {ask}"));
             self.tool_change = Some(ToolChange { ask, kind, command });
             Vec::new()
@@ -769,12 +648,12 @@ impl Model {
     pub fn commissioning_first_move(
         &self,
     ) -> Option<Result<crate::procedure::stations_check::FirstMove, String>> {
-        let cell = self.cell.as_ref()?;
+        let cell = self.cell.connected.as_ref()?;
         let robot = cell.robot.as_ref()?;
-        let CellChoice::Ur(setup) = &self.cell_choice else {
+        let CellChoice::Ur(setup) = &self.cell.choice else {
             return None;
         };
-        let flange = self.robot_status.as_ref()?.base_from_flange;
+        let flange = self.cell.status.as_ref()?.base_from_flange;
         let stations = match setup.jog_stations() {
             Ok(stations) => stations,
             Err(why) => return Some(Err(why)),
@@ -809,34 +688,28 @@ impl Model {
     /// The RE-MOUNT verdict's advice while it stands (not overridden): the runs that measure
     /// in the sensor frame wait for a new commissioning.
     pub fn remount_blocks(&self) -> Option<String> {
-        let c = self.commissioned.as_ref()?;
-        (c.perpendicularity.verdict == crate::geometry::PerpendicularityVerdict::Remount
-            && !self.remount_overridden)
-            .then(|| c.perpendicularity.advice.clone())
+        self.commissioning.remount_blocks()
     }
 
     /// Whether the sensor frame in use failed the perpendicularity check and the technician
     /// overrode it.
     pub fn on_overridden_frame(&self) -> bool {
-        self.remount_overridden
-            && self.commissioned.as_ref().is_some_and(|c| {
-                c.perpendicularity.verdict == crate::geometry::PerpendicularityVerdict::Remount
-            })
+        self.commissioning.on_overridden_frame()
     }
 
     /// What the technician should do next, in one sentence.
     pub fn next_step(&self) -> &'static str {
         if self.is_running() {
             "Wait for the run to finish, or press Stop."
-        } else if self.cell.is_none() {
+        } else if self.cell.connected.is_none() {
             "Choose the cell and press Connect."
-        } else if self.commissioned.is_none() {
+        } else if self.commissioning.sensor.is_none() {
             "Mount the pin and commission the sensor (points A to D)."
         } else if self.remount_blocks().is_some() {
             "Re-mount the sensor as screen 3 says, then commission it again (screen 2)."
-        } else if self.reference.is_none() {
+        } else if self.calibrate.reference.is_none() {
             "Check the perpendicularity, then mount the good tool and calibrate the reference."
-        } else if self.last.is_none() {
+        } else if self.calibrate.last.is_none() {
             "Calibrate or check the tool."
         } else {
             "Review the result; accept it as the new TCF or export it."
@@ -846,14 +719,14 @@ impl Model {
     /// Whether a screen has what it needs to be useful (for the navigation marks).
     pub fn screen_done(&self, screen: Screen) -> bool {
         match screen {
-            Screen::Cell => self.cell.is_some(),
-            Screen::Commissioning => self.commissioned.is_some(),
+            Screen::Cell => self.cell.connected.is_some(),
+            Screen::Commissioning => self.commissioning.sensor.is_some(),
             // A RE-MOUNT verdict is not done: the sensor must be re-aligned first.
             Screen::Perpendicularity => {
-                self.commissioned.is_some() && self.remount_blocks().is_none()
+                self.commissioning.sensor.is_some() && self.remount_blocks().is_none()
             }
-            Screen::Reference => self.reference.is_some(),
-            Screen::Calibrate => self.last.is_some(),
+            Screen::Reference => self.calibrate.reference.is_some(),
+            Screen::Calibrate => self.calibrate.last.is_some(),
             Screen::Troubleshoot | Screen::History => false,
         }
     }
@@ -863,12 +736,13 @@ impl Model {
     /// not); `None` lets the report take the latest recorded calibration's own trace.
     pub fn report_trace(&self) -> Option<crate::files::trace::TraceFile> {
         let shown = self
+            .calibrate
             .last
             .as_ref()
             .map(|l| &l.report)
-            .or(self.opened_result.as_ref())
-            .or(self.reference.as_ref().map(|r| &r.report))?;
-        let trace = self.last_trace.as_deref()?;
+            .or(self.calibrate.opened_result.as_ref())
+            .or(self.calibrate.reference.as_ref().map(|r| &r.report))?;
+        let trace = self.troubleshoot.last_trace.as_deref()?;
         let shown = serde_json::to_value(shown).ok()?;
         (trace.result.as_ref() == Some(&shown)).then(|| trace.clone())
     }
@@ -879,10 +753,12 @@ impl Model {
         let now = self.measured_now();
         match screen {
             Screen::Commissioning | Screen::Perpendicularity => self
-                .commissioned
+                .commissioning
+                .sensor
                 .as_ref()
                 .is_some_and(|c| !c.measured_for.sensor_changes(&now).is_empty()),
             Screen::Reference => self
+                .calibrate
                 .reference
                 .as_ref()
                 .is_some_and(|r| !r.measured_for.tool_changes(&now).is_empty()),
@@ -890,34 +766,33 @@ impl Model {
         }
     }
 
-    /// Adds a line to the log, stamped with the time of day (UTC): the troubleshooter reads
-    /// it against the robot's own log and the history.
+    /// Adds a line to the log, stamped with the time of the intent or event being taken in.
     fn log_line(&mut self, line: impl Into<String>) {
-        let now = tcfcal_history::time::time_of_day_utc(tcfcal_history::now_unix_s());
-        self.log.push(format!("{now}  {}", line.into()));
-        if self.log.len() > 2000 {
-            self.log.drain(..1000);
-        }
+        self.messages.log(line);
     }
 
+    /// Shows and logs why something asked for is refused; nothing for the shell to do.
     fn refuse(&mut self, why: &str) -> Vec<Effect> {
-        self.error = Some(why.to_string());
-        self.log_line(format!("refused: {why}"));
+        self.messages.refuse(why);
         Vec::new()
     }
 
     /// The plan the next calibration of `kind` would run, if the cell is ready for it.
     pub fn plan(&self, kind: CalibrationKind) -> Result<CalibrationPlan, PlanError> {
-        let cell = self.cell.as_ref().ok_or(PlanError::NotConnected)?;
+        let cell = self
+            .cell
+            .connected
+            .as_ref()
+            .ok_or(PlanError::NotConnected)?;
         let commissioned = self
-            .commissioned
+            .commissioning
+            .sensor
             .as_ref()
             .ok_or(PlanError::NotCommissioned)?;
         if let Some(advice) = self.remount_blocks() {
             return Err(PlanError::Remount(advice));
         }
-        let mut settings = self.settings;
-        settings.oblique_correction = self.oblique_correction;
+        let settings = self.calibrate.settings;
         match kind {
             CalibrationKind::Reference => Ok(CalibrationPlan {
                 kind,
@@ -932,7 +807,11 @@ impl Model {
                 settings,
             }),
             CalibrationKind::Full | CalibrationKind::Check => {
-                let reference = self.reference.as_ref().ok_or(PlanError::NoReference)?;
+                let reference = self
+                    .calibrate
+                    .reference
+                    .as_ref()
+                    .ok_or(PlanError::NoReference)?;
                 Ok(CalibrationPlan {
                     kind,
                     frame: commissioned.frame,
@@ -955,7 +834,7 @@ impl Model {
 
     /// The motions the next calibration would make, for the preview plot.
     pub fn preview(&self) -> Vec<Motion> {
-        self.plan(self.calibration_kind)
+        self.plan(self.calibrate.kind)
             .map(|plan| crate::procedure::preview_circles(&plan))
             .unwrap_or_default()
     }
@@ -966,20 +845,14 @@ impl Model {
             run_number: self.live.run_number + 1,
             ..LiveBuffers::default()
         };
-        self.error = None;
+        self.messages.error = None;
         // Troubleshoot shows the new run, not an older trace's signals and analysis beside it.
-        self.opened_trace = None;
-        self.trace_analysis = None;
-        // A calibration or check shows only its own result: should it fail, no older green
-        // panel stays under its error.
-        if matches!(kind, RunKind::Calibration(k) if k != CalibrationKind::Reference) {
-            self.last = None;
-            self.opened_result = None;
-        }
+        self.troubleshoot.close_opened();
+        self.calibrate.run_starts(kind);
         // What the flange carries during the run: the pin for commissioning, the tool for
         // the calibrations (the virtual cell's technician mounts it; on a robot the
         // tool-change prompt asked for it).
-        self.pin_on_flange = kind == RunKind::Commissioning;
+        self.commissioning.pin_on_flange = kind == RunKind::Commissioning;
         self.run = RunState::Running {
             kind,
             stop_requested: false,
@@ -988,10 +861,11 @@ impl Model {
         vec![Effect::Worker(command)]
     }
 
-    /// Handles what the worker reports; a finished commissioning or calibration asks to be
-    /// recorded in the history.
+    /// Handles what the worker reports at `at_unix_s` (the shell's clock); a finished
+    /// commissioning or calibration asks to be recorded in the history.
     #[must_use = "the effects are what the shell must carry out"]
-    pub fn on_event(&mut self, event: Event) -> Vec<Effect> {
+    pub fn on_event(&mut self, event: Event, at_unix_s: i64) -> Vec<Effect> {
+        self.messages.set_time(at_unix_s);
         let mut effects = self.record_effects(&event);
         effects.extend(self.take_in(event));
         effects
@@ -1005,8 +879,12 @@ impl Model {
         self.run = RunState::Idle;
         // The virtual cell's technician puts the tool back; on a robot the pin stays until
         // the reference's tool-change prompt.
-        self.pin_on_flange = self.on_robot();
-        let record = self.commissioning_record(result, "automatic sweep", self.last_trace.clone());
+        self.commissioning.pin_on_flange = self.on_robot();
+        let record = self.commissioning_record(
+            result,
+            "automatic sweep",
+            self.troubleshoot.last_trace.clone(),
+        );
         let commissioned = Commissioned::from_result(result, self.measured_now());
         self.offer_commissioned(commissioned, "automatic sweep", record)
     }
@@ -1021,10 +899,10 @@ impl Model {
                 // A new virtual cell holds its taught TCF; a robot's program keeps what was
                 // published to it (the app remembers it per robot).
                 if info.robot.is_none() {
-                    self.published = None;
+                    self.calibrate.published = None;
                 }
-                self.cell = Some(*info);
-                self.connected_with = Some(self.cell_choice.clone());
+                self.cell.connected = Some(*info);
+                self.cell.connected_with = Some(self.cell.choice.clone());
                 self.run = RunState::Idle;
                 self.unsaved = true;
                 // A frame commissioned on another cell is wrong here: ask at once.
@@ -1037,7 +915,7 @@ impl Model {
             }
             Event::ConnectFailed(why) => {
                 self.run = RunState::Idle;
-                self.error = Some(why.clone());
+                self.messages.error = Some(why.clone());
                 self.log_line(format!("connection failed: {why}"));
             }
             Event::Beams {
@@ -1045,15 +923,14 @@ impl Model {
                 blocked,
                 status,
             } => {
-                self.beams = Some((time_s, blocked));
-                self.robot_status = Some(status);
+                self.cell.beams_read(time_s, blocked, status);
             }
             Event::PublishFailed(why) => {
                 let line = format!(
                     "the TCF was accepted here but not applied to the robot: {why}; set it on the pendant by hand or try again"
                 );
                 self.log_line(line.clone());
-                self.error = Some(line);
+                self.messages.error = Some(line);
             }
             Event::TcfPublished {
                 sequence,
@@ -1077,7 +954,7 @@ impl Model {
                     )
                 };
                 self.log_line(line);
-                self.published = Some(Publication {
+                self.calibrate.published = Some(Publication {
                     tcf,
                     sequence,
                     read_back,
@@ -1087,7 +964,7 @@ impl Model {
             }
             Event::Samples(samples) => {
                 if let Some(last) = samples.last() {
-                    self.beams = Some((last.time_s, last.blocked));
+                    self.cell.beams = Some((last.time_s, last.blocked));
                 }
                 self.live.samples.extend(samples);
             }
@@ -1095,57 +972,34 @@ impl Model {
             Event::Commissioned(result) => return self.commissioned_by_sweep(&result),
             Event::Calibrated { result, truth } => {
                 self.run = RunState::Idle;
-                let report = CalibrationReport::new(&result);
-                self.log_line(format!(
-                    "{} finished: TCF {}, {} tolerance, {:.1} s",
-                    RunKind::Calibration(result.kind).describe(),
-                    report.tcf.urscript,
-                    if result.within_tolerance {
-                        "within"
-                    } else {
-                        "outside"
-                    },
-                    result.cycle_time_s
-                ));
-                if result.kind == CalibrationKind::Reference {
-                    self.reference = Some(ReferenceTool {
-                        flange_from_tool: result.flange_from_tool,
-                        tip_detection_height_mm: result.tip_detection_height_mm,
-                        report: report.clone(),
-                        measured_for: self.measured_now(),
-                    });
-                    self.last = None;
-                    self.opened_result = None;
-                } else {
-                    self.opened_result = None;
-                    self.last = Some(Finished {
-                        result: *result,
-                        report,
-                        truth,
-                        accepted: false,
-                        judged_against: self.robot_tcf(),
-                    });
-                }
+                let measured_for = self.measured_now();
+                let judged_against = self.robot_tcf();
+                self.calibrate.calibrated(
+                    *result,
+                    truth,
+                    measured_for,
+                    judged_against,
+                    &mut self.messages,
+                );
                 self.unsaved = true;
             }
             Event::Failed { kind, message } => {
                 self.run = RunState::Idle;
                 if kind == RunKind::Commissioning {
                     // As after a finished one: the virtual cell's technician puts the tool back.
-                    self.pin_on_flange = self.on_robot();
+                    self.commissioning.pin_on_flange = self.on_robot();
                 }
                 let line = format!("the {} stopped: {message}", kind.describe());
                 self.log_line(line.clone());
-                self.error = Some(line);
+                self.messages.error = Some(line);
             }
             Event::LinkLost(reason) => {
                 let line =
                     format!("the link to the robot was lost: {reason}; reconnect (screen 1)");
                 self.log_line(line.clone());
-                self.error = Some(line);
-                self.cell = None;
+                self.messages.error = Some(line);
+                self.cell.link_lost();
                 self.run = RunState::Idle;
-                self.robot_status = None;
                 self.tool_change = None;
             }
             Event::Jogged { flange_mm, edges } => {
@@ -1158,24 +1012,10 @@ impl Model {
                 ) {
                     self.run = RunState::Idle;
                 }
-                self.jog_flange_mm = Some(flange_mm);
-                for edge in &edges {
-                    self.log.push(format!(
-                        "{} beam {} at flange ({:.3}, {:.3}, {:.3}) mm",
-                        edge.beam,
-                        if edge.became_blocked {
-                            "blocked"
-                        } else {
-                            "clear again"
-                        },
-                        edge.flange.x,
-                        edge.flange.y,
-                        edge.flange.z
-                    ));
-                }
-                self.jog_edges.extend(edges);
+                self.commissioning
+                    .jogged(flange_mm, edges, &mut self.messages);
             }
-            Event::Trace(trace) => self.last_trace = Some(trace),
+            Event::Trace(trace) => self.troubleshoot.last_trace = Some(trace),
             // Kept by the shell (`record_effects`).
             Event::Record(_) => {}
             Event::Log(line) => self.log_line(line),

@@ -15,38 +15,46 @@ impl Model {
         SessionFile {
             format: tcfcal_job::session::FORMAT.into(),
             version: tcfcal_job::session::VERSION,
-            cell: model.cell_choice.clone(),
-            identifiers: model.identifiers.clone(),
-            faults: model.faults,
-            commissioning: model.commissioned.as_ref().map(|c| StoredCommissioning {
-                points_mm: c.points.map(|p| [p.x, p.y, p.z]),
-                pin_detection_height_mm: c.pin_detection_height_mm,
-                measured_for: Some(c.measured_for.clone()),
-                remount_overridden: model.remount_overridden,
-            }),
-            reference: model.reference.as_ref().map(|r| StoredReference {
+            cell: model.cell.choice.clone(),
+            identifiers: model.cell.identifiers.clone(),
+            faults: model.cell.faults,
+            commissioning: model
+                .commissioning
+                .sensor
+                .as_ref()
+                .map(|c| StoredCommissioning {
+                    points_mm: c.points.map(|p| [p.x, p.y, p.z]),
+                    pin_detection_height_mm: c.pin_detection_height_mm,
+                    measured_for: Some(c.measured_for.clone()),
+                    remount_overridden: model.commissioning.remount_overridden,
+                }),
+            reference: model.calibrate.reference.as_ref().map(|r| StoredReference {
                 flange_from_tool: FrameMm::new(&r.flange_from_tool),
                 tip_detection_height_mm: r.tip_detection_height_mm,
                 report: r.report.clone(),
                 measured_for: Some(r.measured_for.clone()),
             }),
-            current_tcf: model.accepted_tcf.as_ref().map(FrameMm::new),
-            published_tcf: model.published.as_ref().map(|p| StoredPublication {
-                tcf: FrameMm::new(&p.tcf),
-                sequence: p.sequence,
-                read_back: p.read_back,
-                site: p.site.clone(),
-            }),
-            calibration_kind: model.calibration_kind,
-            oblique_correction: model.oblique_correction,
-            settings: model.settings,
+            current_tcf: model.calibrate.accepted_tcf.as_ref().map(FrameMm::new),
+            published_tcf: model
+                .calibrate
+                .published
+                .as_ref()
+                .map(|p| StoredPublication {
+                    tcf: FrameMm::new(&p.tcf),
+                    sequence: p.sequence,
+                    read_back: p.read_back,
+                    site: p.site.clone(),
+                }),
+            calibration_kind: model.calibrate.kind,
+            settings: model.calibrate.settings,
             // An opened session's result is kept until a run replaces it: opening and saving
             // again loses nothing.
             last_result: model
+                .calibrate
                 .last
                 .as_ref()
                 .map(|l| l.report.clone())
-                .or_else(|| model.opened_result.clone()),
+                .or_else(|| model.calibrate.opened_result.clone()),
         }
     }
 
@@ -66,27 +74,26 @@ impl Model {
                 .clone()
                 .unwrap_or_else(|| this.measured_for_of_old_files()),
         });
-        model.cell_choice = this.cell.clone();
-        model.identifiers = this.identifiers.clone();
-        model.faults = this.faults;
-        model.commissioned = commissioned;
-        model.remount_overridden = this
+        model.cell.choice = this.cell.clone();
+        model.cell.identifiers = this.identifiers.clone();
+        model.cell.faults = this.faults;
+        model.commissioning.sensor = commissioned;
+        model.commissioning.remount_overridden = this
             .commissioning
             .as_ref()
             .is_some_and(|c| c.remount_overridden);
-        model.reference = reference;
-        model.accepted_tcf = this.current_tcf.as_ref().map(FrameMm::pose);
-        model.published = this.published_tcf.as_ref().map(|p| super::Publication {
+        model.calibrate.reference = reference;
+        model.calibrate.accepted_tcf = this.current_tcf.as_ref().map(FrameMm::pose);
+        model.calibrate.published = this.published_tcf.as_ref().map(|p| super::Publication {
             tcf: p.tcf.pose(),
             sequence: p.sequence,
             read_back: p.read_back,
             site: p.site.clone(),
         });
-        model.calibration_kind = this.calibration_kind;
-        model.oblique_correction = this.oblique_correction;
-        model.settings = this.settings;
-        model.last = None;
-        model.opened_result = this.last_result.clone();
+        model.calibrate.kind = this.calibration_kind;
+        model.calibrate.settings = this.settings;
+        model.calibrate.last = None;
+        model.calibrate.opened_result = this.last_result.clone();
         // A keep-or-drop, keep-or-replace or tool-change question was about what the model
         // held before.
         model.measured_elsewhere = None;
@@ -105,15 +112,15 @@ mod tests {
     #[test]
     fn an_empty_session_round_trips() {
         let mut model = Model::new();
-        model.identifiers.tool = "glue nozzle G2".into();
+        model.cell.identifiers.tool = "glue nozzle G2".into();
         let file = model.session_file();
         let text = file.to_json();
         let back = SessionFile::parse(&text, "test").expect("parses");
         assert_eq!(back, file);
         let mut restored = Model::new();
         restored.apply_session(&back, "test").expect("applies");
-        assert_eq!(restored.cell_choice, model.cell_choice);
-        assert_eq!(restored.identifiers, model.identifiers);
+        assert_eq!(restored.cell.choice, model.cell.choice);
+        assert_eq!(restored.cell.identifiers, model.cell.identifiers);
     }
 
     #[test]

@@ -4,6 +4,7 @@
 //! verdicts are judged against the TCF the robot holds. The model with its worker, on the
 //! virtual cell.
 
+use crate::NOW;
 use std::time::Duration;
 
 use nalgebra::Vector3;
@@ -43,7 +44,7 @@ fn act_recording(
     intent: Intent,
     limit: Duration,
 ) -> Vec<Record> {
-    let effects = model.on_intent(intent);
+    let effects = model.on_intent(intent, NOW);
     carry_out(model, worker, effects);
     let limit = crate::hang_guard(limit);
     let start = std::time::Instant::now();
@@ -52,15 +53,15 @@ fn act_recording(
         assert!(
             start.elapsed() < limit,
             "the run did not end: {:?}",
-            model.log
+            model.messages.log
         );
         if let Some(event) = worker.wait(Duration::from_millis(50)) {
-            let effects = model.on_event(event);
+            let effects = model.on_event(event, NOW);
             recorded.extend(records(&effects).into_iter().cloned());
         }
     }
     for event in worker.drain() {
-        let effects = model.on_event(event);
+        let effects = model.on_event(event, NOW);
         recorded.extend(records(&effects).into_iter().cloned());
     }
     recorded
@@ -73,8 +74,8 @@ fn a_lateral_pass_with_the_pin_not_vertical_is_refused_with_the_limit_the_method
     // across it at A: the method reads the pin axis's x, y from the flange only with the pin
     // vertical.
     let (mut model, worker, truth) = connected_nominal(6);
-    let pin = model.cell.as_ref().expect("connected").pin;
-    let effects = model.on_intent(Intent::StartManualCapture);
+    let pin = model.cell.connected.as_ref().expect("connected").pin;
+    let effects = model.on_intent(Intent::StartManualCapture, NOW);
     carry_out(&mut model, &worker, effects);
     jog_by(&mut model, &worker, [0.0, 0.0, 0.0]);
     let beam = &truth.x_beam;
@@ -91,16 +92,20 @@ fn a_lateral_pass_with_the_pin_not_vertical_is_refused_with_the_limit_the_method
         Vector3::new(flange_x, a.y - 8.0, a.z + 200.0),
     );
     turn_pin(&mut model, &worker, PinAttitude::AlongX);
-    assert!(model.error.is_none(), "{:?}", model.error);
+    assert!(model.messages.error.is_none(), "{:?}", model.messages.error);
     // Down to the beam's height beside it, then across and back.
     jog_to(&mut model, &worker, Vector3::new(flange_x, a.y - 8.0, a.z));
-    model.on_intent(Intent::SelectManualPass {
-        point: JogPoint::A,
-        pass: ManualPass::Lateral,
-    });
+    model.on_intent(
+        Intent::SelectManualPass {
+            point: JogPoint::A,
+            pass: ManualPass::Lateral,
+        },
+        NOW,
+    );
     jog_by(&mut model, &worker, [0.0, 16.0, 0.0]);
     jog_by(&mut model, &worker, [0.0, -16.0, 0.0]);
     let crossed = model
+        .commissioning
         .jog_edges
         .iter()
         .filter(|e| e.beam == tcfcal::geometry::Beam::X)
@@ -109,17 +114,17 @@ fn a_lateral_pass_with_the_pin_not_vertical_is_refused_with_the_limit_the_method
         crossed >= 4,
         "the pin did not cross the X beam: {crossed} edges"
     );
-    let effects = model.on_intent(Intent::CaptureManualPass);
+    let effects = model.on_intent(Intent::CaptureManualPass, NOW);
     assert!(effects.is_empty(), "{effects:?}");
-    let why = model.error.clone().expect("the pass is refused");
+    let why = model.messages.error.clone().expect("the pass is refused");
     // The cause, the figures and the limit derived from the method's budget: 0.015 mm at
     // the pin's 120 mm is 0.0072°.
     let limit_deg = (0.015_f64 / pin.length_mm).asin().to_degrees();
     assert!(why.contains("turned 90.000° from vertical"), "{why}");
     assert!(why.contains(&format!("{limit_deg:.4}°")), "{why}");
     assert!(why.contains("press Pin vertical"), "{why}");
-    assert!(model.manual.passes(JogPoint::A)[0].is_none());
-    model.error = None;
+    assert!(model.commissioning.manual.passes(JogPoint::A)[0].is_none());
+    model.messages.error = None;
 
     // With the pin vertical, the same pass is taken and lies on the true beam line.
     jog_by(&mut model, &worker, [0.0, 0.0, pin.length_mm + 40.0]);
@@ -127,15 +132,18 @@ fn a_lateral_pass_with_the_pin_not_vertical_is_refused_with_the_limit_the_method
     let start = Vector3::new(a.x, a.y - 5.0, a.z + pin.length_mm - 3.0);
     jog_to(&mut model, &worker, start + Vector3::z() * 30.0);
     jog_to(&mut model, &worker, start);
-    model.on_intent(Intent::SelectManualPass {
-        point: JogPoint::A,
-        pass: ManualPass::Lateral,
-    });
+    model.on_intent(
+        Intent::SelectManualPass {
+            point: JogPoint::A,
+            pass: ManualPass::Lateral,
+        },
+        NOW,
+    );
     jog_by(&mut model, &worker, [0.0, 10.0, 0.0]);
     jog_by(&mut model, &worker, [0.0, -10.0, 0.0]);
-    model.on_intent(Intent::CaptureManualPass);
-    assert!(model.error.is_none(), "{:?}", model.error);
-    let lateral = model.manual.passes(JogPoint::A)[0].expect("taken");
+    model.on_intent(Intent::CaptureManualPass, NOW);
+    assert!(model.messages.error.is_none(), "{:?}", model.messages.error);
+    let lateral = model.commissioning.manual.passes(JogPoint::A)[0].expect("taken");
     let mid = nalgebra::center(&lateral.blocked, &lateral.clear);
     // Seen from above, the pin axis crossed the beam's centre line there.
     let d = beam.direction.into_inner();
@@ -149,7 +157,7 @@ fn a_new_frame_that_differs_asks_keep_or_replace_and_every_commissioning_is_reco
     // Issue 21 point 2: a new frame (ε 97.5° for 88.0°) replaced the one in use and dropped
     // the reference without a question, and the commissioning was not in the history.
     let (mut model, worker) = commissioned_with_reference(nominal_cell());
-    let in_use = model.commissioned.clone().expect("commissioned");
+    let in_use = model.commissioning.sensor.clone().expect("commissioned");
 
     // The same sensor again, untouched: the frame agrees within its uncertainty; the
     // reference measured in it stays, and the commissioning is recorded.
@@ -160,7 +168,10 @@ fn a_new_frame_that_differs_asks_keep_or_replace_and_every_commissioning_is_reco
         Duration::from_secs(60),
     );
     assert!(model.frame_change.is_none(), "asked for the same sensor");
-    assert!(model.reference.is_some(), "the reference was dropped");
+    assert!(
+        model.calibrate.reference.is_some(),
+        "the reference was dropped"
+    );
     let [row] = rows.as_slice() else {
         panic!("{} rows", rows.len())
     };
@@ -172,7 +183,7 @@ fn a_new_frame_that_differs_asks_keep_or_replace_and_every_commissioning_is_reco
     );
 
     // The Y beam turned by 1.5°: the new frame asks before it replaces the one in use.
-    let effects = model.on_intent(Intent::SetBeamTurn(1.5));
+    let effects = model.on_intent(Intent::SetBeamTurn(1.5), NOW);
     carry_out(&mut model, &worker, effects);
     let rows = act_recording(
         &mut model,
@@ -184,8 +195,8 @@ fn a_new_frame_that_differs_asks_keep_or_replace_and_every_commissioning_is_reco
     let change = model.frame_change.clone().unwrap_or_else(|| {
         panic!(
             "asks keep or replace; error {:?}, log {:?}",
-            model.error,
-            model.log.iter().rev().take(6).collect::<Vec<_>>()
+            model.messages.error,
+            model.messages.log.iter().rev().take(6).collect::<Vec<_>>()
         )
     });
     assert!(change.difference.beyond_uncertainty());
@@ -196,15 +207,26 @@ fn a_new_frame_that_differs_asks_keep_or_replace_and_every_commissioning_is_reco
     );
     // The frame in use is still the one in use.
     assert!(
-        (model.commissioned.as_ref().expect("kept").frame.epsilon_rad - in_use.frame.epsilon_rad)
+        (model
+            .commissioning
+            .sensor
+            .as_ref()
+            .expect("kept")
+            .frame
+            .epsilon_rad
+            - in_use.frame.epsilon_rad)
             .abs()
             < 1e-3
     );
-    assert!(model.reference.is_some(), "dropped before the answer");
+    assert!(
+        model.calibrate.reference.is_some(),
+        "dropped before the answer"
+    );
     // Nothing starts while the question stands.
-    assert!(model.on_intent(Intent::StartCalibration).is_empty());
+    assert!(model.on_intent(Intent::StartCalibration, NOW).is_empty());
     assert!(
         model
+            .messages
             .error
             .as_deref()
             .unwrap_or("")
@@ -213,15 +235,22 @@ fn a_new_frame_that_differs_asks_keep_or_replace_and_every_commissioning_is_reco
 
     // Keep: the frame in use and its reference stay; the new commissioning is recorded as
     // not used.
-    let effects = model.on_intent(Intent::AnswerFrameChange(FrameChoice::KeepInUse));
+    let effects = model.on_intent(Intent::AnswerFrameChange(FrameChoice::KeepInUse), NOW);
     let [row] = records(&effects)[..] else {
         panic!("{effects:?}")
     };
     assert!(row.entry.note.contains("not used"), "{}", row.entry.note);
     assert!(model.frame_change.is_none());
-    assert!(model.reference.is_some());
+    assert!(model.calibrate.reference.is_some());
     assert!(
-        (model.commissioned.as_ref().expect("kept").frame.epsilon_rad - in_use.frame.epsilon_rad)
+        (model
+            .commissioning
+            .sensor
+            .as_ref()
+            .expect("kept")
+            .frame
+            .epsilon_rad
+            - in_use.frame.epsilon_rad)
             .abs()
             < 1e-3
     );
@@ -234,7 +263,7 @@ fn a_new_frame_that_differs_asks_keep_or_replace_and_every_commissioning_is_reco
         Duration::from_secs(60),
     );
     let new = model.frame_change.clone().expect("asks again").new;
-    let effects = model.on_intent(Intent::AnswerFrameChange(FrameChoice::Replace));
+    let effects = model.on_intent(Intent::AnswerFrameChange(FrameChoice::Replace), NOW);
     let [row] = records(&effects)[..] else {
         panic!("{effects:?}")
     };
@@ -244,10 +273,10 @@ fn a_new_frame_that_differs_asks_keep_or_replace_and_every_commissioning_is_reco
         row.entry.note
     );
     assert_eq!(
-        model.commissioned.as_ref().map(|c| c.frame),
+        model.commissioning.sensor.as_ref().map(|c| c.frame),
         Some(new.frame)
     );
-    assert!(model.reference.is_none());
+    assert!(model.calibrate.reference.is_none());
 }
 
 #[test]
@@ -256,7 +285,7 @@ fn a_remount_verdict_blocks_the_runs_until_commissioned_again_or_overridden() {
     // sensor was probably knocked or moved", and screen 3 was marked done.
     let mut model = Model::new();
     let worker = Worker::spawn(|| {});
-    model.on_intent(Intent::ChooseCell(nominal_cell()));
+    model.on_intent(Intent::ChooseCell(nominal_cell()), NOW);
     act(
         &mut model,
         &worker,
@@ -264,7 +293,7 @@ fn a_remount_verdict_blocks_the_runs_until_commissioned_again_or_overridden() {
         Duration::from_secs(10),
     );
     // The Y beam turned 6° (88° → 94°): |ε − 90°| beyond the 3° the correction allows.
-    let effects = model.on_intent(Intent::SetBeamTurn(6.0));
+    let effects = model.on_intent(Intent::SetBeamTurn(6.0), NOW);
     carry_out(&mut model, &worker, effects);
     act(
         &mut model,
@@ -273,7 +302,8 @@ fn a_remount_verdict_blocks_the_runs_until_commissioned_again_or_overridden() {
         Duration::from_secs(60),
     );
     let verdict = model
-        .commissioned
+        .commissioning
+        .sensor
         .as_ref()
         .map(|c| c.perpendicularity.verdict);
     assert_eq!(verdict, Some(PerpendicularityVerdict::Remount));
@@ -285,15 +315,15 @@ fn a_remount_verdict_blocks_the_runs_until_commissioned_again_or_overridden() {
     );
 
     // The reference waits, and says the real cause.
-    assert!(model.on_intent(Intent::StartReference).is_empty());
-    let why = model.error.clone().expect("refused");
+    assert!(model.on_intent(Intent::StartReference, NOW).is_empty());
+    let why = model.messages.error.clone().expect("refused");
     assert!(why.contains("RE-MOUNT"), "{why}");
     assert!(why.contains("more than 3.0° from square"), "{why}");
     assert!(!why.contains("knocked"), "{why}");
     assert!(!model.is_running());
 
     // An explicit override lets the runs go, and is recorded with what it overrides.
-    let effects = model.on_intent(Intent::OverrideRemount);
+    let effects = model.on_intent(Intent::OverrideRemount, NOW);
     let [row] = records(&effects)[..] else {
         panic!("{effects:?}")
     };
@@ -307,7 +337,11 @@ fn a_remount_verdict_blocks_the_runs_until_commissioned_again_or_overridden() {
         Intent::StartReference,
         Duration::from_secs(60),
     );
-    assert!(model.reference.is_some(), "{:?}", model.error);
+    assert!(
+        model.calibrate.reference.is_some(),
+        "{:?}",
+        model.messages.error
+    );
     assert!(
         rows.iter().any(|r| r.entry.kind == EntryKind::Reference
             && r.entry.note.contains("RE-MOUNT verdict was overridden")),
@@ -327,55 +361,62 @@ fn nothing_replaces_what_a_running_run_belongs_to() {
     // that said "Connect to a cell first".
     let mut model = Model::new();
     let worker = Worker::spawn(|| {});
-    model.on_intent(Intent::ChooseCell(paced_cell()));
+    model.on_intent(Intent::ChooseCell(paced_cell()), NOW);
     act(
         &mut model,
         &worker,
         Intent::Connect,
         Duration::from_secs(10),
     );
-    let effects = model.on_intent(Intent::StartCommissioning);
+    let effects = model.on_intent(Intent::StartCommissioning, NOW);
     carry_out(&mut model, &worker, effects);
     assert!(model.is_running());
 
-    let effects = model.on_intent(Intent::OpenSession);
+    let effects = model.on_intent(Intent::OpenSession, NOW);
     assert!(effects.is_empty(), "a dialog was asked for: {effects:?}");
-    let why = model.error.clone().expect("refused");
+    let why = model.messages.error.clone().expect("refused");
     assert!(
         why.contains("sensor commissioning is running") && why.contains("STOP"),
         "{why}"
     );
     // A dialog answered after the run started opens nothing either.
     let other = Model::new().session_file();
-    let effects = model.on_shell_event(ShellEvent::SessionRead {
-        file: Box::new(other),
-        source: "other.tcfcal.json".into(),
-        autosave: false,
-    });
+    let effects = model.on_shell_event(
+        ShellEvent::SessionRead {
+            file: Box::new(other),
+            source: "other.tcfcal.json".into(),
+            autosave: false,
+        },
+        NOW,
+    );
     assert!(effects.is_empty());
-    assert!(model.cell.is_some(), "the cell the run moves was forgotten");
+    assert!(
+        model.cell.connected.is_some(),
+        "the cell the run moves was forgotten"
+    );
     assert!(model.is_running());
     assert!(
         model
+            .messages
             .error
             .as_deref()
             .unwrap_or("")
             .contains("other.tcfcal.json was not opened"),
         "{:?}",
-        model.error
+        model.messages.error
     );
     // The names the run is recorded under stay.
-    let mut renamed = model.identifiers.clone();
+    let mut renamed = model.cell.identifiers.clone();
     renamed.tool = "another tool".into();
-    model.on_intent(Intent::SetIdentifiers(renamed));
-    assert_eq!(model.identifiers.tool, "");
+    model.on_intent(Intent::SetIdentifiers(renamed), NOW);
+    assert_eq!(model.cell.identifiers.tool, "");
 
-    let effects = model.on_intent(Intent::Stop);
+    let effects = model.on_intent(Intent::Stop, NOW);
     carry_out(&mut model, &worker, effects);
     settle(&mut model, &worker, Duration::from_secs(30));
     // Once stopped, a session opens.
     assert_eq!(
-        model.on_intent(Intent::OpenSession),
+        model.on_intent(Intent::OpenSession, NOW),
         vec![Effect::OpenSessionDialog]
     );
 }
@@ -394,14 +435,14 @@ fn verdicts_judge_the_tcf_the_robot_holds_not_one_only_accepted() {
         tilt_azimuth_deg: 20.0,
         length_change_mm: -0.5,
     };
-    model.on_intent(Intent::SetToolFault(Some(bent)));
+    model.on_intent(Intent::SetToolFault(Some(bent)), NOW);
     act(
         &mut model,
         &worker,
         Intent::StartCalibration,
         Duration::from_secs(60),
     );
-    let first = model.last.clone().expect("a result");
+    let first = model.calibrate.last.clone().expect("a result");
     assert!(
         !first.result.within_tolerance,
         "judged against the taught TCF"
@@ -411,7 +452,7 @@ fn verdicts_judge_the_tcf_the_robot_holds_not_one_only_accepted() {
         Some(TcfSource::Taught)
     );
     // Apply: the virtual cell holds it, as a robot's registers would.
-    let effects = model.on_intent(Intent::ApplyToRobot);
+    let effects = model.on_intent(Intent::ApplyToRobot, NOW);
     assert!(
         effects.contains(&Effect::Worker(Command::PublishTcf(
             first.result.flange_from_tool
@@ -420,13 +461,13 @@ fn verdicts_judge_the_tcf_the_robot_holds_not_one_only_accepted() {
     );
     carry_out(&mut model, &worker, effects);
     let start = std::time::Instant::now();
-    while model.published.is_none() {
+    while model.calibrate.published.is_none() {
         assert!(
             start.elapsed() < crate::hang_guard(Duration::from_secs(5)),
             "not applied"
         );
         if let Some(event) = worker.wait(Duration::from_millis(50)) {
-            model.on_event(event);
+            model.on_event(event, NOW);
         }
     }
     let applied = model.robot_tcf().expect("connected");
@@ -439,38 +480,39 @@ fn verdicts_judge_the_tcf_the_robot_holds_not_one_only_accepted() {
         lateral_offset_mm: [2.0, -1.6],
         ..bent
     };
-    model.on_intent(Intent::SetToolFault(Some(further)));
+    model.on_intent(Intent::SetToolFault(Some(further)), NOW);
     act(
         &mut model,
         &worker,
         Intent::StartCalibration,
         Duration::from_secs(60),
     );
-    let second = model.last.clone().expect("a result");
+    let second = model.calibrate.last.clone().expect("a result");
     assert!(!second.result.within_tolerance);
-    model.on_intent(Intent::AcceptResult);
+    model.on_intent(Intent::AcceptResult, NOW);
     assert!(
         model.accepted_not_applied().is_some(),
         "accepted, not applied"
     );
     assert!(
-        model.log.iter().any(|l| l.contains("still uses")),
+        model.messages.log.iter().any(|l| l.contains("still uses")),
         "{:?}",
-        model.log
+        model.messages.log
     );
 
     // The next check of the same tool judges the TCF the robot holds (the applied one,
     // about 1.5 mm off the tool), not the accepted one, and the history row says so.
-    model.on_intent(Intent::SetCalibrationKind(
-        tcfcal::procedure::CalibrationKind::Check,
-    ));
+    model.on_intent(
+        Intent::SetCalibrationKind(tcfcal::procedure::CalibrationKind::Check),
+        NOW,
+    );
     let rows = act_recording(
         &mut model,
         &worker,
         Intent::StartCalibration,
         Duration::from_secs(60),
     );
-    let check = model.last.clone().expect("a result");
+    let check = model.calibrate.last.clone().expect("a result");
     let truth = check.truth.expect("the virtual cell's truth");
     let off = TcfDeviation::between(&applied.pose, &truth);
     assert!(off.position_mm > 1.0, "{off:?}");

@@ -23,12 +23,12 @@ fn a_remount_verdict_is_not_done_and_the_override_is_explicit() {
     );
     harness.state_mut().apply(&ctx, Intent::Connect);
     wait_until(&mut harness, Duration::from_secs(10), |app| {
-        app.model.cell.is_some()
+        app.model.cell.connected.is_some()
     });
     harness.state_mut().apply(&ctx, Intent::SetBeamTurn(6.0));
     harness.state_mut().apply(&ctx, Intent::StartCommissioning);
     wait_until(&mut harness, Duration::from_secs(120), |app| {
-        app.model.commissioned.is_some() && !app.model.is_running()
+        app.model.commissioning.sensor.is_some() && !app.model.is_running()
     });
     go_to(&mut harness, "3 Perpendicularity");
     assert!(
@@ -54,12 +54,12 @@ fn a_remount_verdict_is_not_done_and_the_override_is_explicit() {
     harness.get_by_label("Override the verdict...").click();
     harness.run();
     assert!(
-        !harness.state().model.remount_overridden,
+        !harness.state().model.commissioning.remount_overridden,
         "overridden unasked"
     );
     harness.get_by_label("Override and allow the runs").click();
     harness.run();
-    assert!(harness.state().model.remount_overridden);
+    assert!(harness.state().model.commissioning.remount_overridden);
     assert!(
         harness
             .query_all_by_label_contains("Overridden: the runs measure in this frame")
@@ -75,7 +75,7 @@ fn open_session_is_not_offered_while_a_run_goes() {
     let ctx = harness.ctx.clone();
     harness.state_mut().apply(&ctx, Intent::Connect);
     wait_until(&mut harness, Duration::from_secs(10), |app| {
-        app.model.cell.is_some()
+        app.model.cell.connected.is_some()
     });
     harness.run();
     let open = harness.get_by_label("Open session...");
@@ -108,7 +108,7 @@ fn the_trainers_pulled_cable_is_in_the_fault_panel() {
     let ctx = harness.ctx.clone();
     harness.state_mut().apply(&ctx, Intent::Connect);
     wait_until(&mut harness, Duration::from_secs(10), |app| {
-        app.model.cell.is_some()
+        app.model.cell.connected.is_some()
     });
     harness.state_mut().apply(&ctx, Intent::StartCommissioning);
     harness.run_steps(2);
@@ -121,10 +121,10 @@ fn the_trainers_pulled_cable_is_in_the_fault_panel() {
         std::thread::sleep(Duration::from_millis(5));
     }
     let model = &harness.state().model;
-    let error = model.error.clone().unwrap_or_default();
+    let error = model.messages.error.clone().unwrap_or_default();
     assert!(error.contains("the cable was pulled"), "{error}");
     assert!(
-        model.cell.is_none(),
+        model.cell.connected.is_none(),
         "the lost cell is still shown connected"
     );
 }
