@@ -87,24 +87,19 @@ impl Model {
         let Event::Record(run) = event else {
             return Vec::new();
         };
-        let mut entry = match &run.outcome {
-            // Recorded with the frame it offers and what the technician decided
-            // (`Model::offer_commissioned`).
-            RunOutcome::Commissioned(_) => return Vec::new(),
-            RunOutcome::Calibrated { result, .. } => {
-                let Some(mut entry) = Entry::of_run(run, 0) else {
-                    return Vec::new();
-                };
-                if result.kind != crate::procedure::CalibrationKind::Reference {
-                    entry.note = join_note(&entry.note, &self.verdict_note());
-                }
-                entry
-            }
-            _ => match Entry::of_run(run, 0) {
-                Some(entry) => entry,
-                None => return Vec::new(),
-            },
+        // A commissioning is recorded with the frame it offers and what the technician
+        // decided (`Model::offer_commissioned`).
+        if matches!(run.outcome, RunOutcome::Commissioned(_)) {
+            return Vec::new();
+        }
+        let Some(mut entry) = Entry::of_run(run, 0) else {
+            return Vec::new();
         };
+        if let RunOutcome::Calibrated { result, .. } = &run.outcome
+            && result.kind != crate::procedure::CalibrationKind::Reference
+        {
+            entry.note = join_note(&entry.note, &self.verdict_note());
+        }
         if self.on_overridden_frame() {
             entry.note = join_note(
                 &entry.note,
